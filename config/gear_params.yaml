@@ -1,0 +1,33 @@
+# Spiral bevel gear pair of the paper (Table 1 and Section 3.1), SI units, angles in rad.
+# ROS 2 parameter-file format: the node `gear_dyn` reads it by default; the offline tools too.
+# Bearing arrays are ordered [x1, y1, z1, x2, y2, z2] (pinion = 1, gear = 2).
+gear_dyn:
+  ros__parameters:
+    # --- structural (read-only while the node runs) -------------------------------------
+    pinion_mass: 1.0                     # m1 [kg]
+    gear_mass: 5.0                       # m2 [kg]
+    pinion_inertia: 3.0e-3               # I1 [kg m^2]  (3000 kg mm^2)
+    gear_inertia: 11.2e-3                # I2 [kg m^2]  (11 200 kg mm^2)
+    pinion_base_radius: 0.030            # r1 [m]
+    gear_mesh_radius: 0.130              # r_m [m]
+    pressure_angle: 0.3691371367968007       # alpha_n [rad] = 21.15 deg
+    helix_angle: 0.6108652381980153          # beta [rad] = 35 deg
+    pinion_cone_angle: 0.22252947962927702    # gamma_1 [rad] = 12.75 deg
+    mesh_stiffness: 1.19e+9              # k_m [N/m]  (1.19e6 N/mm)
+    bearing_stiffness: [0.35e+9, 0.35e+9, 0.35e+9, 0.35e+9, 0.35e+9, 0.35e+9]   # k_ij [N/m]
+    characteristic_length: 10.0e-6       # b_c [m]
+    force_sign: consistent               # 'consistent' or 'printed' (see README, Equations)
+    # --- clearances (live) -----------------------------------------------------------------
+    half_backlash: 40.0e-6               # b [m]
+    bearing_half_clearance: [10.0e-6, 10.0e-6, 10.0e-6, 10.0e-6, 10.0e-6, 10.0e-6]  # [m]
+    # --- damping (live) --------------------------------------------------------------------
+    zeta: 0.08                           # mesh damping ratio (eq. 7)
+    bearing_damping_ratio: 0.05          # zeta_ij of all six bearings (not in the paper)
+    # bearing_damping_ratios: [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]   # optional per-axis override
+    # --- excitation and load, dimensionless as in the paper (live) -------------------------
+    omega_h: 1.0                         # Omega_h / omega_n
+    f_m: 0.1                             # F_m / (m_e b_c omega_n^2); T1 = f_m * 11 900 N * r1
+    lambda_e: 0.3                        # static transmission error amplitude
+    epsilon: 0.2                         # k(t)/k_m = 1 - epsilon cos(phi)
+    # --- numerics --------------------------------------------------------------------------
+    steps_per_period: 256                # RK4 steps per mesh period

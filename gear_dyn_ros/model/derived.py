@@ -1,0 +1,184 @@
+"""Derived quantities of eqs. (7) and (18)-(20), and the packed vector the kernel reads.
+
+The SI -> dimensionless change of units happens here and nowhere else (inside the package):
+``X = x / b_c``, ``tau = omega_n t``, forces per ``m_j b_c omega_n^2``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Dict, List
+
+import numpy as np
+
+from .params import GearParams
+
+# Indices of the packed parameter vector read by the numba kernel (kernel.py).
+P_ZETA_B = 0        # 0..5   zeta_ij, bearing damping
+P_KBAR = 6          # 6..11  kbar_ij = k_ij / (m_j omega_n^2)
+P_BBAR = 12         # 12..17 bearing half clearances / b_c
+P_ZETA_M1 = 18      # zeta_m1 = c_m / (2 m1 omega_n)
+P_ZETA_M2 = 19
+P_ME_M1 = 20        # m_e / m1
+P_ME_M2 = 21
+P_A = 22            # 22..27 a1..a6
+P_ZETA_M = 28       # zeta_m = c_m / (2 m_e omega_n)
+P_BACKLASH = 29     # b / b_c
+P_EPS = 30
+P_LAMBDA = 31
+P_OMEGA_H = 32
+P_F_M = 33
+P_YSIGN = 34        # +1 consistent, -1 printed
+N_PARAMS = 35
+
+# Which body (0 pinion, 1 gear) each bearing coordinate belongs to, and the sign/coefficient
+# index of the mesh force it receives: X1: -a1 N1, Y1: -s a2 N1, Z1: +a3 N1, X2: +a1 N2, ...
+FORCE_SIGN = (-1.0, -1.0, 1.0, 1.0, 1.0, -1.0)
+FORCE_COEF = (0, 1, 2, 0, 1, 2)
+FORCE_YSIGNED = (False, True, False, False, True, False)
+
+
+@dataclass(frozen=True)
+class Derived:
+    """Everything eqs. (7), (18)-(20) derive from a parameter set."""
+
+    m_e: float                 # equivalent mass [kg], eq. (18)
+    c_m: float                 # mean mesh damping [N s/m], eq. (7)
+    omega_n: float             # natural frequency sqrt(k_m/m_e) [rad/s]
+    a: List[float]             # a1..a6
+    kbar: List[float]          # kbar_ij
+    zeta_b: List[float]        # zeta_ij
+    zeta_mj: List[float]       # zeta_m1, zeta_m2
+    kbar_mj: List[float]       # kbar_m1, kbar_m2 at k(t) = k_m (mean)
+    zeta_m: float              # c_m / (2 m_e omega_n)
+    me_mj: List[float]         # m_e/m1, m_e/m2
+    backlash_bar: float        # b / b_c
+    clearance_bar: List[float]  # b_ij / b_c
+    ysign: float               # +1 consistent, -1 printed
+    b_c: float
+    k_m: float
+    mesh_frequency_hz: float   # Omega_h / 2 pi at the current omega_h [Hz]
+    force_unit_mesh: float     # m_e b_c omega_n^2 [N]: the unit of f_m
+
+
+def derive(p: GearParams) -> Derived:
+    """Compute every derived quantity from SI parameters."""
+    m = (p.pinion_mass, p.gear_mass)
+    i1, i2, r1, rm = p.pinion_inertia, p.gear_inertia, p.pinion_base_radius, p.gear_mesh_radius
+    m_e = i1 * i2 / (i1 * rm ** 2 + i2 * r1 ** 2)
+    c_m = 2.0 * p.zeta * math.sqrt(p.mesh_stiffness / (1.0 / m[0] + 1.0 / m[1]))
+    omega_n = math.sqrt(p.mesh_stiffness / m_e)
+    an, be, g1 = p.pressure_angle, p.helix_angle, p.pinion_cone_angle
+    a = [
+        math.sin(an) * math.cos(g1) + math.cos(an) * math.sin(be) * math.sin(g1),
+        math.sin(an) * math.sin(g1) - math.cos(an) * math.sin(be) * math.cos(g1),
+        math.cos(an) * math.sin(be),
+        math.cos(g1) * math.sin(an),
+        math.cos(g1) * math.cos(an) * math.sin(be),
+        math.cos(an) * math.cos(be),
+    ]
+    body = (0, 0, 0, 1, 1, 1)
+    kbar = [k / (m[j] * omega_n ** 2) for k, j in zip(p.bearing_stiffness, body)]
+    b_c = p.characteristic_length
+    return Derived(
+        m_e=m_e, c_m=c_m, omega_n=omega_n, a=a, kbar=kbar,
+        zeta_b=list(p.bearing_zetas),
+        zeta_mj=[c_m / (2.0 * mj * omega_n) for mj in m],
+        kbar_mj=[p.mesh_stiffness / (mj * omega_n ** 2) for mj in m],
+        zeta_m=c_m / (2.0 * m_e * omega_n),
+        me_mj=[m_e / mj for mj in m],
+        backlash_bar=p.half_backlash / b_c,
+        clearance_bar=[c / b_c for c in p.bearing_half_clearance],
+        ysign=1.0 if p.force_sign == 'consistent' else -1.0,
+        b_c=b_c, k_m=p.mesh_stiffness,
+        mesh_frequency_hz=p.omega_h * omega_n / (2.0 * math.pi),
+        force_unit_mesh=m_e * b_c * omega_n ** 2,
+    )
+
+
+def pinion_torque(p: GearParams) -> float:
+    """Mean pinion torque T1 = F_m r1 [N m] that the dimensionless load f_m stands for."""
+    d = derive(p)
+    return p.f_m * d.force_unit_mesh * p.pinion_base_radius
+
+
+def f_m_from_torque(p: GearParams, torque: float) -> float:
+    """Inverse of :func:`pinion_torque`: the f_m that a pinion torque T1 [N m] gives."""
+    d = derive(p)
+    return torque / (p.pinion_base_radius * d.force_unit_mesh)
+
+
+def pack(p: GearParams) -> np.ndarray:
+    """The float64 vector the numba kernel reads (indices P_* above)."""
+    d = derive(p)
+    v = np.zeros(N_PARAMS)
+    v[P_ZETA_B:P_ZETA_B + 6] = d.zeta_b
+    v[P_KBAR:P_KBAR + 6] = d.kbar
+    v[P_BBAR:P_BBAR + 6] = d.clearance_bar
+    v[P_ZETA_M1], v[P_ZETA_M2] = d.zeta_mj
+    v[P_ME_M1], v[P_ME_M2] = d.me_mj
+    v[P_A:P_A + 6] = d.a
+    v[P_ZETA_M] = d.zeta_m
+    v[P_BACKLASH] = d.backlash_bar
+    v[P_EPS] = p.epsilon
+    v[P_LAMBDA] = p.lambda_e
+    v[P_OMEGA_H] = p.omega_h
+    v[P_F_M] = p.f_m
+    v[P_YSIGN] = d.ysign
+    return v
+
+
+def _undo_dead_zone(force: float, clearance: float) -> float:
+    """The displacement x with f(x) = force for the dead zone of half width ``clearance``."""
+    if force > 0.0:
+        return force + clearance
+    if force < 0.0:
+        return force - clearance
+    return 0.0
+
+
+def static_equilibrium(p: GearParams) -> np.ndarray:
+    """Closed-form rest state (15 entries, phi = 0) at mean stiffness and no excitation.
+
+    With all velocities and accelerations zero, the mesh row gives a6 f(delta) = f_m, and each
+    bearing row k_ij f(X) = (mesh force coefficient) * (m_e/m_j) f(delta).
+    """
+    d = derive(p)
+    state = np.zeros(15)
+    f_delta = p.f_m / d.a[5]
+    state[6] = _undo_dead_zone(f_delta, d.backlash_bar)
+    for i in range(6):
+        coef = FORCE_SIGN[i] * d.a[FORCE_COEF[i]] * (d.ysign if FORCE_YSIGNED[i] else 1.0)
+        force = coef * d.me_mj[i // 3] * f_delta / d.kbar[i]
+        state[i] = _undo_dead_zone(force, d.clearance_bar[i])
+    return state
+
+
+def describe(p: GearParams) -> str:
+    """Human-readable table of the derived quantities, to check against the paper by hand."""
+    d = derive(p)
+    rows: Dict[str, str] = {
+        'm_e [kg] (eq. 18)': f'{d.m_e:.6g}',
+        'omega_n [rad/s]': f'{d.omega_n:.6g}',
+        'omega_n / 2pi [Hz]': f'{d.omega_n / (2 * math.pi):.6g}',
+        'mesh frequency at omega_h [Hz]': f'{d.mesh_frequency_hz:.6g}',
+        'c_m [N s/m] (eq. 7)': f'{d.c_m:.6g}',
+        'zeta_m = c_m/(2 m_e omega_n)': f'{d.zeta_m:.6g}',
+    }
+    for i, name in enumerate(('a1', 'a2', 'a3', 'a4', 'a5', 'a6')):
+        rows[name] = f'{d.a[i]:.6g}'
+    for j, body in enumerate(('pinion', 'gear')):
+        rows[f'zeta_m{j + 1} ({body})'] = f'{d.zeta_mj[j]:.6g}'
+        rows[f'kbar_m{j + 1} = k_m/(m{j + 1} omega_n^2)'] = f'{d.kbar_mj[j]:.6g}'
+        rows[f'm_e/m{j + 1}'] = f'{d.me_mj[j]:.6g}'
+    for i, ax in enumerate(('x1', 'y1', 'z1', 'x2', 'y2', 'z2')):
+        rows[f'kbar_{ax}'] = f'{d.kbar[i]:.6g}'
+        rows[f'zeta_{ax}'] = f'{d.zeta_b[i]:.6g}'
+        rows[f'clearance_{ax} / b_c'] = f'{d.clearance_bar[i]:.6g}'
+    rows['backlash b / b_c'] = f'{d.backlash_bar:.6g}'
+    rows['load unit m_e b_c omega_n^2 [N]'] = f'{d.force_unit_mesh:.6g}'
+    rows['pinion torque T1 = f_m F_unit r1 [N m]'] = f'{pinion_torque(p):.6g}'
+    rows['force_sign'] = p.force_sign
+    width = max(len(k) for k in rows)
+    return '\n'.join(f'{k:<{width}}  {v}' for k, v in rows.items())

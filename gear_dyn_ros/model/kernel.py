@@ -1,0 +1,291 @@
+"""Numba kernels: right-hand side of eq. (21), fixed-step RK4, dense output, contact events.
+
+State vector (15 entries, dimensionless):
+``[X1, Y1, Z1, X2, Y2, Z2, D, X1', Y1', Z1', X2', Y2', Z2', D', phi]`` with ``D = delta/b_c``
+and derivatives with respect to ``tau = omega_n t``.  The mesh phase ``phi`` is a state
+(``phi' = omega_h``, kept in ``[0, 2 pi)``) so that omega_h can change between two steps
+without a jump in the excitation.
+
+Equations (eq. 21 with the readings documented in the README):
+
+    N_j   = 2 zeta_mj D' + (m_e/m_j) K(phi) f(D)                  mesh force per m_j b_c w_n^2
+    X1''  = -2 zeta_x1 X1' - kbar_x1 f(X1) - a1 N_1
+    Y1''  = -2 zeta_y1 Y1' - kbar_y1 f(Y1) - s a2 N_1             s = +1 consistent, -1 printed
+    Z1''  = -2 zeta_z1 Z1' - kbar_z1 f(Z1) + a3 N_1
+    X2''  = -2 zeta_x2 X2' - kbar_x2 f(X2) + a1 N_2
+    Y2''  = -2 zeta_y2 Y2' - kbar_y2 f(Y2) + s a2 N_2
+    Z2''  = -2 zeta_z2 Z2' - kbar_z2 f(Z2) - a3 N_2
+    D''   = a4 X1'' - a5 Y1'' - a6 Z1'' - a4 X2'' + a5 Y2'' + a6 Z2''
+            - 2 zeta_m a6 D' - a6 K f(D) + f_m + f_e
+    K = 1 - eps cos(phi),  f_e = lambda w_h^2 sin(phi),  f = dead zone (eq. 19)
+
+Output rows (samples and Poincare points) are ``[tau, state(15), accelerations(7)]``;
+event rows are ``[tau, kind, channel, velocity, position]``.  Nothing here allocates inside the
+step loop, and every function is cached on disk.
+"""
+
+import math
+
+import numba as nb
+import numpy as np
+
+ROW = 23            # tau + 15 states + 7 accelerations
+EVENT_ROW = 5       # tau, kind, channel, velocity, position
+N_STATE = 15
+TWO_PI = 2.0 * math.pi
+
+# Event kinds.  Mesh (channel 0): crossings of D = +b and D = -b.
+DRIVE_CONTACT_LOSS = 0      # D falls through +b: drive-side teeth separate
+DRIVE_IMPACT = 1            # D rises through +b: drive-side re-contact (tooth impact)
+BACK_IMPACT = 2             # D falls through -b: back-side impact
+BACK_RELEASE = 3            # D rises through -b: back-side contact ends
+BEARING_CONTACT = 4         # |X| grows through its clearance (channels 1..6 = x1..z2)
+BEARING_RELEASE = 5         # |X| shrinks back into its clearance
+
+# LLVM flags that speed the arithmetic up but keep NaN/inf semantics (divergence detection
+# relies on NaN comparing false).
+FASTMATH = {'contract', 'reassoc', 'nsz', 'arcp'}
+
+# Kernel status codes.
+OK = 0
+DIVERGED = 1
+BUFFER_FULL = 2
+
+# Order of counters in the ``counts`` array shared with the Python side.
+C_SAMPLES, C_POINCARE, C_EVENTS, C_STEPS, C_STATUS, C_NEXT_SAMPLE = range(6)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
+def dead_zone(x, b):
+    """f(x) of eq. (4) written branch-free: x minus its clip to [-b, b]."""
+    return x - min(max(x, -b), b)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def rhs(y, p, dy):
+    """dy = F(y) for the 15-state system; p is the packed vector of derived.pack."""
+    rhs_trig(y, p, math.cos(y[14]), math.sin(y[14]), dy)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
+def rhs_trig(y, p, cos_phi, sin_phi, dy):
+    """F(y) with cos/sin of the phase supplied, so RK4 stages can rotate instead of re-evaluate.
+
+    (The trigonometric calls dominated the cost; the stage phases are phi, phi + h w/2 and
+    phi + h w, whose cos/sin follow from one pair by the angle-addition formula.)
+    """
+    k_t = 1.0 - p[30] * cos_phi
+    f_e = p[31] * p[32] * p[32] * sin_phi
+    fd = k_t * dead_zone(y[6], p[29])
+    v_d = y[13]
+    n1 = 2.0 * p[18] * v_d + p[20] * fd
+    n2 = 2.0 * p[19] * v_d + p[21] * fd
+    s = p[34]
+    a1 = p[22]
+    a2 = p[23]
+    a3 = p[24]
+    acc0 = -2.0 * p[0] * y[7] - p[6] * dead_zone(y[0], p[12]) - a1 * n1
+    acc1 = -2.0 * p[1] * y[8] - p[7] * dead_zone(y[1], p[13]) - s * a2 * n1
+    acc2 = -2.0 * p[2] * y[9] - p[8] * dead_zone(y[2], p[14]) + a3 * n1
+    acc3 = -2.0 * p[3] * y[10] - p[9] * dead_zone(y[3], p[15]) + a1 * n2
+    acc4 = -2.0 * p[4] * y[11] - p[10] * dead_zone(y[4], p[16]) + s * a2 * n2
+    acc5 = -2.0 * p[5] * y[12] - p[11] * dead_zone(y[5], p[17]) - a3 * n2
+    a4 = p[25]
+    a5 = p[26]
+    a6 = p[27]
+    acc6 = (a4 * (acc0 - acc3) - a5 * (acc1 - acc4) - a6 * (acc2 - acc5)
+            - 2.0 * p[28] * a6 * v_d - a6 * fd + p[33] + f_e)
+    for i in range(7):
+        dy[i] = y[i + 7]
+    dy[7] = acc0
+    dy[8] = acc1
+    dy[9] = acc2
+    dy[10] = acc3
+    dy[11] = acc4
+    dy[12] = acc5
+    dy[13] = acc6
+    dy[14] = p[32]
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
+def _hermite(y0, d0, y1, d1, h, th):
+    """Cubic Hermite value at fraction th of a step of length h."""
+    th2 = th * th
+    th3 = th2 * th
+    return ((2.0 * th3 - 3.0 * th2 + 1.0) * y0 + (th3 - 2.0 * th2 + th) * h * d0
+            + (-2.0 * th3 + 3.0 * th2) * y1 + (th3 - th2) * h * d1)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _store_row(out, row, tau, th, h, y0, d0, y1, d1, p, tmp, dtmp):
+    """Write the dense-output state at fraction th of the step, plus its accelerations."""
+    for i in range(N_STATE):
+        tmp[i] = _hermite(y0[i], d0[i], y1[i], d1[i], h, th)
+    rhs(tmp, p, dtmp)
+    out[row, 0] = tau
+    for i in range(N_STATE):
+        out[row, 1 + i] = tmp[i]
+    if tmp[14] >= TWO_PI:
+        out[row, 15] = tmp[14] - TWO_PI
+    for i in range(7):
+        out[row, 16 + i] = dtmp[7 + i]
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _locate(c, level, y0, d0, y1, d1, h):
+    """Fraction of the step where coordinate c crosses level (bisection on the Hermite cubic)."""
+    lo = 0.0
+    hi = 1.0
+    g_lo = y0[c] - level
+    for _ in range(52):
+        mid = 0.5 * (lo + hi)
+        g = _hermite(y0[c], d0[c], y1[c], d1[c], h, mid) - level
+        if (g > 0.0) == (g_lo > 0.0):
+            lo = mid
+            g_lo = g
+        else:
+            hi = mid
+        if hi - lo < 1e-15:
+            break
+    return 0.5 * (lo + hi)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _events_in_step(ev, n_ev, tau, h, y0, d0, y1, d1, p):
+    """Append every clearance crossing inside the step; returns the new event count."""
+    for ch in range(7):
+        c = 6 if ch == 0 else ch - 1
+        b = p[29] if ch == 0 else p[11 + ch]
+        for side in range(2):
+            level = b if side == 0 else -b
+            g0 = y0[c] - level
+            g1 = y1[c] - level
+            if (g0 > 0.0) == (g1 > 0.0):
+                continue
+            th = _locate(c, level, y0, d0, y1, d1, h)
+            vel = _hermite(y0[c + 7], d0[c + 7], y1[c + 7], d1[c + 7], h, th)
+            rising = g1 > 0.0
+            if ch == 0:
+                if side == 0:
+                    kind = DRIVE_IMPACT if rising else DRIVE_CONTACT_LOSS
+                else:
+                    kind = BACK_RELEASE if rising else BACK_IMPACT
+            else:
+                outward = rising if side == 0 else not rising
+                kind = BEARING_CONTACT if outward else BEARING_RELEASE
+            ev[n_ev, 0] = tau + th * h
+            ev[n_ev, 1] = kind
+            ev[n_ev, 2] = ch
+            ev[n_ev, 3] = vel
+            ev[n_ev, 4] = level
+            n_ev += 1
+    return n_ev
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def integrate(y, trig, tau_arr, p, h, n_steps, sample_tau0, sample_dtau, samples, poincare,
+              events, want_events, limit, counts):
+    """Advance ``y`` (in place) by up to ``n_steps`` RK4 steps of size ``h`` from ``tau_arr[0]``.
+
+    Samples are taken on the grid ``sample_tau0 + k sample_dtau`` for ``k >= counts[5]``
+    (``sample_dtau <= 0`` disables them), Poincare points at every phi = 0 (mod 2 pi) crossing,
+    events at clearance crossings.  Stops early when an output buffer could overflow in the next
+    step (status BUFFER_FULL) or when the state leaves ``|q| <= limit`` or is not finite
+    (status DIVERGED, state left at the last good step).  Counters are written to ``counts``.
+    ``trig`` carries ``[cos(phi), sin(phi)]`` across calls: it is advanced by rotation every step
+    and refreshed from phi at each section crossing, which saves two libm calls per step while
+    keeping results independent of how a run is chunked.
+    """
+    k1 = np.empty(N_STATE)
+    k2 = np.empty(N_STATE)
+    k3 = np.empty(N_STATE)
+    k4 = np.empty(N_STATE)
+    yt = np.empty(N_STATE)
+    y1 = np.empty(N_STATE)
+    d1 = np.empty(N_STATE)
+    tmp = np.empty(N_STATE)
+    dtmp = np.empty(N_STATE)
+    tau = tau_arr[0]
+    n_s = 0
+    n_p = 0
+    n_e = 0
+    status = OK
+    k_next = counts[C_NEXT_SAMPLE]
+    per_step = 2 + (int(h / sample_dtau) if sample_dtau > 0.0 else 0)
+    cap_s = samples.shape[0]
+    cap_p = poincare.shape[0]
+    cap_e = events.shape[0]
+    rhs_trig(y, p, trig[0], trig[1], k1)
+    c0 = trig[0]
+    s0 = trig[1]
+    c_half = math.cos(0.5 * h * p[32])
+    s_half = math.sin(0.5 * h * p[32])
+    h6 = h / 6.0
+    done = 0
+    for _ in range(n_steps):
+        if ((sample_dtau > 0.0 and n_s + per_step > cap_s) or n_p + 1 > cap_p
+                or (want_events and n_e + 14 > cap_e)):
+            status = BUFFER_FULL
+            break
+        cm = c0 * c_half - s0 * s_half
+        sm = s0 * c_half + c0 * s_half
+        c1 = cm * c_half - sm * s_half
+        s1 = sm * c_half + cm * s_half
+        for i in range(N_STATE):
+            yt[i] = y[i] + 0.5 * h * k1[i]
+        rhs_trig(yt, p, cm, sm, k2)
+        for i in range(N_STATE):
+            yt[i] = y[i] + 0.5 * h * k2[i]
+        rhs_trig(yt, p, cm, sm, k3)
+        for i in range(N_STATE):
+            yt[i] = y[i] + h * k3[i]
+        rhs_trig(yt, p, c1, s1, k4)
+        big = 0.0
+        for i in range(N_STATE):
+            y1[i] = y[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            big = max(big, abs(y1[i]))
+        if not big <= limit:      # also catches NaN
+            status = DIVERGED
+            break
+        rhs_trig(y1, p, c1, s1, d1)
+        tau1 = tau + h
+        if sample_dtau > 0.0:
+            while True:
+                ts = sample_tau0 + k_next * sample_dtau
+                if ts > tau1:
+                    break
+                _store_row(samples, n_s, ts, (ts - tau) / h, h, y, k1, y1, d1, p, tmp, dtmp)
+                n_s += 1
+                k_next += 1
+        if y1[14] >= TWO_PI:
+            th = (TWO_PI - y[14]) / (y1[14] - y[14])
+            _store_row(poincare, n_p, tau + th * h, th, h, y, k1, y1, d1, p, tmp, dtmp)
+            poincare[n_p, 15] = 0.0
+            n_p += 1
+            y1[14] -= TWO_PI
+            c1 = math.cos(y1[14])
+            s1 = math.sin(y1[14])
+        if want_events:
+            crossed = False
+            for ch in range(7):
+                c = 6 if ch == 0 else ch - 1
+                b = p[29] if ch == 0 else p[11 + ch]
+                crossed |= ((y[c] - b) * (y1[c] - b) <= 0.0) | ((y[c] + b) * (y1[c] + b) <= 0.0)
+            if crossed:
+                n_e = _events_in_step(events, n_e, tau, h, y, k1, y1, d1, p)
+        for i in range(N_STATE):
+            y[i] = y1[i]
+            k1[i] = d1[i]
+        c0 = c1
+        s0 = s1
+        tau = tau1
+        done += 1
+    tau_arr[0] = tau
+    trig[0] = c0
+    trig[1] = s0
+    counts[C_SAMPLES] = n_s
+    counts[C_POINCARE] = n_p
+    counts[C_EVENTS] = n_e
+    counts[C_STEPS] = done
+    counts[C_STATUS] = status
+    counts[C_NEXT_SAMPLE] = k_next

@@ -1,0 +1,275 @@
+"""The one engine: a stateful simulator that advances by simulation time in chunks.
+
+The node, the recorder, the analysis and the sweeps all run this (or, for sweeps, the same
+``kernel.integrate``).  Results are chunk-independent: advancing 1 s once or 0.01 s a hundred
+times gives the same samples, because steps sit on one fixed grid and the output sample grid
+is absolute in simulation time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Optional
+
+import numpy as np
+
+from . import kernel
+from .derived import Derived, derive, pack, static_equilibrium
+from .params import GearParams, STRUCTURAL
+
+KIND_NAMES = {
+    kernel.DRIVE_CONTACT_LOSS: 'drive_contact_loss',
+    kernel.DRIVE_IMPACT: 'drive_impact',
+    kernel.BACK_IMPACT: 'back_impact',
+    kernel.BACK_RELEASE: 'back_release',
+    kernel.BEARING_CONTACT: 'bearing_contact',
+    kernel.BEARING_RELEASE: 'bearing_release',
+}
+CHANNEL_NAMES = ('mesh', 'pinion_x', 'pinion_y', 'pinion_z', 'gear_x', 'gear_y', 'gear_z')
+COORD_NAMES = ('X1', 'Y1', 'Z1', 'X2', 'Y2', 'Z2', 'D')
+DEFAULT_LIMIT = 1.0e3     # |state| bound in b_c units (1 cm at b_c = 10 um): beyond = diverged
+
+
+def _dead_zone(x: np.ndarray, b: float) -> np.ndarray:
+    return np.where(x > b, x - b, np.where(x < -b, x + b, 0.0))
+
+
+@dataclass(frozen=True)
+class Samples:
+    """Output rows in SI, converted with one vectorised pass; ``raw`` keeps the kernel rows.
+
+    Bearing arrays are ``(n, 6)`` in the order pinion x, y, z, gear x, y, z.  ``gear_force`` is
+    the mesh force acting on the gear, ``(n, 3)`` [N], as the equations integrate it.
+    """
+
+    raw: np.ndarray             # (n, 23) [tau, state(15), accelerations(7)], dimensionless
+    t: np.ndarray               # simulation time [s]
+    delta: np.ndarray           # mesh displacement [m]
+    delta_dot: np.ndarray       # [m/s]
+    delta_ddot: np.ndarray      # [m/s^2]
+    mesh_force: np.ndarray      # F_n = k(t) f(delta) + c_m delta_dot [N]
+    gear_force: np.ndarray      # (n, 3) [N]
+    disp: np.ndarray            # (n, 6) bearing displacements [m]
+    vel: np.ndarray             # (n, 6) [m/s]
+    acc: np.ndarray             # (n, 6) housing accelerations [m/s^2]
+    phi: np.ndarray             # mesh phase [rad] in [0, 2 pi)
+
+    def __len__(self) -> int:
+        return self.raw.shape[0]
+
+    @property
+    def tau(self) -> np.ndarray:
+        return self.raw[:, 0]
+
+    @property
+    def coords(self) -> np.ndarray:
+        """Dimensionless coordinates (n, 7): X1..Z2, D."""
+        return self.raw[:, 1:8]
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """Dimensionless velocities (n, 7) with respect to tau."""
+        return self.raw[:, 8:15]
+
+    @classmethod
+    def from_rows(cls, raw: np.ndarray, params: GearParams, d: Derived) -> 'Samples':
+        b_c, w = d.b_c, d.omega_n
+        q = raw[:, 1:8]
+        v = raw[:, 8:15]
+        a = raw[:, 16:23]
+        phi = raw[:, 15]
+        k_t = 1.0 - params.epsilon * np.cos(phi)
+        f_n = (d.k_m * b_c * k_t * _dead_zone(q[:, 6], d.backlash_bar)
+               + d.c_m * b_c * w * v[:, 6])
+        direction = np.array([d.a[0], d.ysign * d.a[1], -d.a[2]])
+        return cls(
+            raw=raw, t=raw[:, 0] / w,
+            delta=q[:, 6] * b_c, delta_dot=v[:, 6] * b_c * w, delta_ddot=a[:, 6] * b_c * w * w,
+            mesh_force=f_n, gear_force=f_n[:, None] * direction[None, :],
+            disp=q[:, :6] * b_c, vel=v[:, :6] * b_c * w, acc=a[:, :6] * b_c * w * w,
+            phi=phi,
+        )
+
+
+@dataclass(frozen=True)
+class Events:
+    """Clearance crossings located inside the kernel, in SI."""
+
+    t: np.ndarray               # event time [s]
+    kind: np.ndarray            # int codes, see KIND_NAMES
+    channel: np.ndarray         # 0 mesh, 1..6 bearings (CHANNEL_NAMES)
+    velocity: np.ndarray        # relative normal velocity at the crossing [m/s]
+    position: np.ndarray        # the clearance level crossed [m] (+-b or +-b_ij)
+
+    def __len__(self) -> int:
+        return self.t.shape[0]
+
+    @classmethod
+    def from_rows(cls, raw: np.ndarray, d: Derived) -> 'Events':
+        return cls(t=raw[:, 0] / d.omega_n, kind=raw[:, 1].astype(np.int64),
+                   channel=raw[:, 2].astype(np.int64), velocity=raw[:, 3] * d.b_c * d.omega_n,
+                   position=raw[:, 4] * d.b_c)
+
+    def names(self) -> list:
+        return [KIND_NAMES[int(k)] for k in self.kind]
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """What one ``advance`` produced."""
+
+    samples: Samples
+    poincare: Samples
+    events: Events
+    t_start: float
+    t_end: float
+    steps: int
+    diverged: bool
+
+
+class Simulator:
+    """Holds the state of one run and advances it; parameters change only at step boundaries."""
+
+    def __init__(self, params: Optional[GearParams] = None, sample_rate: float = 51200.0,
+                 state: Optional[np.ndarray] = None, events: bool = True,
+                 divergence_limit: float = DEFAULT_LIMIT) -> None:
+        self._params = params if params is not None else GearParams()
+        self._params.validate()
+        self._derived = derive(self._params)
+        self._p = pack(self._params)
+        self._y = np.array(state if state is not None else static_equilibrium(self._params),
+                           dtype=np.float64)
+        if self._y.shape != (15,):
+            raise ValueError('state must have 15 entries (see kernel.py)')
+        self._trig = np.array([math.cos(self._y[14]), math.sin(self._y[14])])
+        self._tau = np.zeros(1)
+        self._goal_tau = 0.0
+        self._events = bool(events)
+        self._limit = float(divergence_limit)
+        self._counts = np.zeros(6, dtype=np.int64)
+        self._sample_rate = 0.0
+        self._grid_tau0 = 0.0
+        self.set_sample_rate(sample_rate)
+
+    # -- read-only views -------------------------------------------------------------------
+    @property
+    def params(self) -> GearParams:
+        return self._params
+
+    @property
+    def derived(self) -> Derived:
+        return self._derived
+
+    @property
+    def tau(self) -> float:
+        return float(self._tau[0])
+
+    @property
+    def t(self) -> float:
+        """Simulation time [s] of the current state."""
+        return self.tau / self._derived.omega_n
+
+    @property
+    def state(self) -> np.ndarray:
+        return self._y.copy()
+
+    @property
+    def sample_rate(self) -> float:
+        return self._sample_rate
+
+    @property
+    def step(self) -> float:
+        """RK4 step in tau."""
+        return 2.0 * math.pi / (self._params.omega_h * self._params.steps_per_period)
+
+    # -- changes (take effect at the next step boundary) -------------------------------------
+    def set_params(self, **changes) -> GearParams:
+        """Validate and apply live changes; the state (and phase) is never touched."""
+        structural = sorted(k for k in changes
+                            if k in STRUCTURAL and changes[k] != getattr(self._params, k))
+        if structural:
+            raise ValueError(f'{structural} are structural: they cannot change while running')
+        new = self._params.with_changes(**changes)
+        self._params = new
+        self._derived = derive(new)
+        self._p = pack(new)
+        return new
+
+    def set_sample_rate(self, sample_rate: float) -> None:
+        """Output grid t_k = t_0 + k / rate, restarted right after the last sample emitted."""
+        if not (sample_rate >= 0.0 and math.isfinite(sample_rate)):
+            raise ValueError(f'sample_rate: must be >= 0 and finite, got {sample_rate}')
+        w = self._derived.omega_n
+        if self._sample_rate > 0.0 and self._counts[kernel.C_NEXT_SAMPLE] > 0:
+            last = self._grid_tau0 + (self._counts[kernel.C_NEXT_SAMPLE] - 1) * w / \
+                self._sample_rate
+            start = last + (w / sample_rate if sample_rate > 0 else 0.0)
+        else:
+            start = self.tau
+        self._sample_rate = float(sample_rate)
+        self._grid_tau0 = start
+        self._counts[kernel.C_NEXT_SAMPLE] = 0
+
+    def reset(self, state: Optional[np.ndarray] = None) -> None:
+        """Put the system back at rest (static equilibrium) keeping time and mesh phase."""
+        phi = self._y[14]
+        self._y[:] = static_equilibrium(self._params) if state is None else state
+        self._y[14] = phi
+
+    # -- the work ---------------------------------------------------------------------------
+    def advance(self, duration: float) -> Chunk:
+        """Integrate ``duration`` seconds of simulation time (rounded up to whole steps)."""
+        if not (duration >= 0.0 and math.isfinite(duration)):
+            raise ValueError(f'duration must be >= 0 and finite, got {duration}')
+        d = self._derived
+        t_start = self.t
+        self._goal_tau = max(self._goal_tau, self.tau) + duration * d.omega_n
+        h = self.step
+        n_steps = max(0, math.ceil((self._goal_tau - self.tau) / h - 1e-9))
+        dtau = d.omega_n / self._sample_rate if self._sample_rate > 0 else 0.0
+        est_s = int(n_steps * h / dtau) + int(h / dtau) + 8 if dtau > 0 else 1
+        est_p = n_steps // self._params.steps_per_period + 4
+        parts_s, parts_p, parts_e = [], [], []
+        cap_e = 256
+        diverged = False
+        remaining = n_steps
+        done = 0
+        while remaining > 0:
+            samples = np.empty((max(est_s, 4), kernel.ROW))
+            poinc = np.empty((est_p, kernel.ROW))
+            events = np.empty((cap_e, kernel.EVENT_ROW))
+            kernel.integrate(self._y, self._trig, self._tau, self._p, h, remaining,
+                             self._grid_tau0, dtau, samples, poinc, events, self._events,
+                             self._limit, self._counts)
+            c = self._counts
+            parts_s.append(samples[:c[kernel.C_SAMPLES]])
+            parts_p.append(poinc[:c[kernel.C_POINCARE]])
+            parts_e.append(events[:c[kernel.C_EVENTS]])
+            remaining -= int(c[kernel.C_STEPS])
+            done += int(c[kernel.C_STEPS])
+            status = int(c[kernel.C_STATUS])
+            if status == kernel.DIVERGED:
+                diverged = True
+                self._goal_tau = self.tau
+                break
+            if status == kernel.BUFFER_FULL:
+                cap_e *= 4
+        return Chunk(
+            samples=Samples.from_rows(_concat(parts_s, kernel.ROW), self._params, d),
+            poincare=Samples.from_rows(_concat(parts_p, kernel.ROW), self._params, d),
+            events=Events.from_rows(_concat(parts_e, kernel.EVENT_ROW), d),
+            t_start=t_start, t_end=self.t, steps=done, diverged=diverged)
+
+    def advance_periods(self, periods: float) -> Chunk:
+        """Integrate a number of mesh periods at the current omega_h."""
+        return self.advance(periods * 2.0 * math.pi
+                            / (self._params.omega_h * self._derived.omega_n))
+
+
+def _concat(parts: list, width: int) -> np.ndarray:
+    if not parts:
+        return np.empty((0, width))
+    if len(parts) == 1:
+        return parts[0]
+    return np.concatenate(parts)

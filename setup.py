@@ -1,0 +1,34 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'gear_dyn_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='gear_dyn_ros maintainers',
+    maintainer_email='gear-dyn-ros@example.com',
+    description='Nonlinear gear-pair dynamics simulation, recording and analysis for ROS 2',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'sim = gear_dyn_ros.ros.sim_node:main',
+            'replay = gear_dyn_ros.recording.replay_node:main',
+            'recover = gear_dyn_ros.recording.recover:main',
+            'analyze = gear_dyn_ros.analysis.cli:analyze_main',
+            'bifurcation = gear_dyn_ros.analysis.cli:bifurcation_main',
+            'reproduce = gear_dyn_ros.analysis.cli:reproduce_main',
+            'describe = gear_dyn_ros.model.describe:main',
+        ],
+    },
+)
