@@ -44,7 +44,7 @@ TOPICS = {
     'impacts': ('~/impacts', 'diagnostic_msgs/msg/DiagnosticArray',
                 ('reliable', 'volatile', 1000)),
     'poincare': ('~/poincare', 'geometry_msgs/msg/PointStamped', ('reliable', 'volatile', 1000)),
-    'clock': ('/clock', 'rosgraph_msgs/msg/Clock', ('best_effort', 'volatile', 10)),
+    'clock': ('/clock', 'rosgraph_msgs/msg/Clock', ('reliable', 'volatile', 10)),
     'diagnostics': ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray',
                     ('reliable', 'volatile', 10)),
 }
