@@ -31,3 +31,4 @@ gear_dyn:
     epsilon: 0.2                         # k(t)/k_m = 1 - epsilon cos(phi)
     # --- numerics --------------------------------------------------------------------------
     steps_per_period: 256                # RK4 steps per mesh period
+    split_at_clearances: true            # split steps at clearance crossings (4th order)

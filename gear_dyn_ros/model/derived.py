@@ -30,7 +30,8 @@ P_LAMBDA = 31
 P_OMEGA_H = 32
 P_F_M = 33
 P_YSIGN = 34        # +1 consistent, -1 printed
-N_PARAMS = 35
+P_SPLIT = 35        # 1: split RK4 steps at clearance crossings (kernel.integrate)
+N_PARAMS = 36
 
 # Which body (0 pinion, 1 gear) each bearing coordinate belongs to, and the sign/coefficient
 # index of the mesh force it receives: X1: -a1 N1, Y1: -s a2 N1, Z1: +a3 N1, X2: +a1 N2, ...
@@ -126,6 +127,7 @@ def pack(p: GearParams) -> np.ndarray:
     v[P_OMEGA_H] = p.omega_h
     v[P_F_M] = p.f_m
     v[P_YSIGN] = d.ysign
+    v[P_SPLIT] = 1.0 if p.split_at_clearances else 0.0
     return v
 
 

@@ -46,6 +46,11 @@ BEARING_RELEASE = 5         # |X| shrinks back into its clearance
 # relies on NaN comparing false).
 FASTMATH = {'contract', 'reassoc', 'nsz', 'arcp'}
 
+# Index of the kink-splitting flag in the packed parameter vector (derived.P_SPLIT).
+P_SPLIT = 35
+MAX_SPLITS = 6              # sub-steps per step at most (crossings beyond are stepped over)
+MIN_FRACTION = 1e-7         # a crossing this close to a (sub-)step start counts as at the start
+
 # Kernel status codes.
 OK = 0
 DIVERGED = 1
@@ -182,9 +187,70 @@ def _events_in_step(ev, n_ev, tau, h, y0, d0, y1, d1, p):
     return n_ev
 
 
+@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
+def _rk4(y, k1, h, p, cm, sm, c1, s1, k2, k3, k4, yt, out):
+    """One classical RK4 step from (y, k1 = F(y)); stage phases given by their cos/sin.
+
+    Returns max |out| so the caller can test divergence (NaN compares false)."""
+    for i in range(N_STATE):
+        yt[i] = y[i] + 0.5 * h * k1[i]
+    rhs_trig(yt, p, cm, sm, k2)
+    for i in range(N_STATE):
+        yt[i] = y[i] + 0.5 * h * k2[i]
+    rhs_trig(yt, p, cm, sm, k3)
+    for i in range(N_STATE):
+        yt[i] = y[i] + h * k3[i]
+    rhs_trig(yt, p, c1, s1, k4)
+    h6 = h / 6.0
+    big = 0.0
+    for i in range(N_STATE):
+        out[i] = y[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        big = max(big, abs(out[i]))
+    return big
+
+
 @nb.njit(cache=True, fastmath=FASTMATH)
-def integrate(y, trig, tau_arr, p, h, n_steps, sample_tau0, sample_dtau, samples, poincare,
-              events, want_events, limit, counts):
+def _first_crossing(y0, d0, y1, d1, h, p):
+    """Earliest fraction of the step (> MIN_FRACTION) where a clearance level is crossed, or 2."""
+    best = 2.0
+    for ch in range(7):
+        c = 6 if ch == 0 else ch - 1
+        b = p[29] if ch == 0 else p[11 + ch]
+        for side in range(2):
+            level = b if side == 0 else -b
+            if ((y0[c] - level) > 0.0) != ((y1[c] - level) > 0.0):
+                th = _locate(c, level, y0, d0, y1, d1, h)
+                if MIN_FRACTION < th < best:
+                    best = th
+    return best
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _outputs(ta, tb, ya, da, yb, db, p, sample_tau0, sample_dtau, k_next, samples, n_s,
+             poincare, n_p, events, n_e, want_events, tmp, dtmp):
+    """Samples, section point and events inside one (sub-)interval [ta, tb] of known ends."""
+    hh = tb - ta
+    if sample_dtau > 0.0:
+        while True:
+            ts = sample_tau0 + k_next * sample_dtau
+            if ts > tb:
+                break
+            _store_row(samples, n_s, ts, (ts - ta) / hh, hh, ya, da, yb, db, p, tmp, dtmp)
+            n_s += 1
+            k_next += 1
+    if ya[14] < TWO_PI <= yb[14]:
+        th = (TWO_PI - ya[14]) / (yb[14] - ya[14])
+        _store_row(poincare, n_p, ta + th * hh, th, hh, ya, da, yb, db, p, tmp, dtmp)
+        poincare[n_p, 15] = 0.0
+        n_p += 1
+    if want_events:
+        n_e = _events_in_step(events, n_e, ta, hh, ya, da, yb, db, p)
+    return k_next, n_s, n_p, n_e
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def integrate(y, dy, trig, tau_arr, p, h, n_steps, sample_tau0, sample_dtau, samples,
+              poincare, events, want_events, limit, counts):
     """Advance ``y`` (in place) by up to ``n_steps`` RK4 steps of size ``h`` from ``tau_arr[0]``.
 
     Samples are taken on the grid ``sample_tau0 + k sample_dtau`` for ``k >= counts[5]``
@@ -192,9 +258,17 @@ def integrate(y, trig, tau_arr, p, h, n_steps, sample_tau0, sample_dtau, samples
     events at clearance crossings.  Stops early when an output buffer could overflow in the next
     step (status BUFFER_FULL) or when the state leaves ``|q| <= limit`` or is not finite
     (status DIVERGED, state left at the last good step).  Counters are written to ``counts``.
-    ``trig`` carries ``[cos(phi), sin(phi)]`` across calls: it is advanced by rotation every step
-    and refreshed from phi at each section crossing, which saves two libm calls per step while
-    keeping results independent of how a run is chunked.
+
+    ``trig`` carries ``[cos(phi), sin(phi), dy_valid]`` and ``dy`` the derivative F(y) across
+    calls: the phase's cos/sin is advanced by rotation every step and refreshed from phi at each
+    section crossing (two libm calls saved per step), and F(y) is reused from the last step.
+    Carrying both keeps the results bit-identical however a run is chunked; the caller clears
+    ``trig[2]`` whenever ``p`` or ``y`` changes so that F(y) is recomputed.
+
+    With ``p[P_SPLIT] != 0`` a step in which a coordinate crosses a clearance level is split at
+    the crossing (located on the step's cubic Hermite) into sub-steps that end on the same grid
+    point.  The dead zones make the right-hand side kink there; stepping across a kink drops
+    fixed-step RK4 to second order, splitting restores fourth order (see the README).
     """
     k1 = np.empty(N_STATE)
     k2 = np.empty(N_STATE)
@@ -203,9 +277,13 @@ def integrate(y, trig, tau_arr, p, h, n_steps, sample_tau0, sample_dtau, samples
     yt = np.empty(N_STATE)
     y1 = np.empty(N_STATE)
     d1 = np.empty(N_STATE)
+    ya = np.empty(N_STATE)
+    da = np.empty(N_STATE)
     tmp = np.empty(N_STATE)
     dtmp = np.empty(N_STATE)
     tau = tau_arr[0]
+    w = p[32]
+    split = p[P_SPLIT] != 0.0
     n_s = 0
     n_p = 0
     n_e = 0
@@ -215,64 +293,88 @@ def integrate(y, trig, tau_arr, p, h, n_steps, sample_tau0, sample_dtau, samples
     cap_s = samples.shape[0]
     cap_p = poincare.shape[0]
     cap_e = events.shape[0]
-    rhs_trig(y, p, trig[0], trig[1], k1)
+    if trig[2] == 0.0:
+        rhs_trig(y, p, trig[0], trig[1], dy)
+    for i in range(N_STATE):
+        k1[i] = dy[i]
     c0 = trig[0]
     s0 = trig[1]
-    c_half = math.cos(0.5 * h * p[32])
-    s_half = math.sin(0.5 * h * p[32])
-    h6 = h / 6.0
+    c_half = math.cos(0.5 * h * w)
+    s_half = math.sin(0.5 * h * w)
     done = 0
     for _ in range(n_steps):
         if ((sample_dtau > 0.0 and n_s + per_step > cap_s) or n_p + 1 > cap_p
-                or (want_events and n_e + 14 > cap_e)):
+                or (want_events and n_e + 14 * (MAX_SPLITS + 1) > cap_e)):
             status = BUFFER_FULL
             break
         cm = c0 * c_half - s0 * s_half
         sm = s0 * c_half + c0 * s_half
         c1 = cm * c_half - sm * s_half
         s1 = sm * c_half + cm * s_half
-        for i in range(N_STATE):
-            yt[i] = y[i] + 0.5 * h * k1[i]
-        rhs_trig(yt, p, cm, sm, k2)
-        for i in range(N_STATE):
-            yt[i] = y[i] + 0.5 * h * k2[i]
-        rhs_trig(yt, p, cm, sm, k3)
-        for i in range(N_STATE):
-            yt[i] = y[i] + h * k3[i]
-        rhs_trig(yt, p, c1, s1, k4)
-        big = 0.0
-        for i in range(N_STATE):
-            y1[i] = y[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-            big = max(big, abs(y1[i]))
+        big = _rk4(y, k1, h, p, cm, sm, c1, s1, k2, k3, k4, yt, y1)
         if not big <= limit:      # also catches NaN
             status = DIVERGED
             break
         rhs_trig(y1, p, c1, s1, d1)
         tau1 = tau + h
-        if sample_dtau > 0.0:
-            while True:
-                ts = sample_tau0 + k_next * sample_dtau
-                if ts > tau1:
+        crossed = False
+        for ch in range(7):
+            c = 6 if ch == 0 else ch - 1
+            b = p[29] if ch == 0 else p[11 + ch]
+            crossed |= ((y[c] - b) * (y1[c] - b) <= 0.0) | ((y[c] + b) * (y1[c] + b) <= 0.0)
+        th = _first_crossing(y, k1, y1, d1, h, p) if (split and crossed) else 2.0
+        if th >= 1.0:
+            if not (crossed or y1[14] >= TWO_PI
+                    or (sample_dtau > 0.0 and sample_tau0 + k_next * sample_dtau <= tau1)):
+                pass    # nothing to report inside this step: the common, fast path
+            else:
+                k_next, n_s, n_p, n_e = _outputs(tau, tau1, y, k1, y1, d1, p, sample_tau0,
+                                                 sample_dtau, k_next, samples, n_s, poincare,
+                                                 n_p, events, n_e, want_events, tmp, dtmp)
+        else:
+            # Sub-steps: to the kink, then (re-checked) on to the grid point tau1.
+            for i in range(N_STATE):
+                ya[i] = y[i]
+                da[i] = k1[i]
+            ta = tau
+            for sub in range(MAX_SPLITS + 1):
+                rem = tau1 - ta
+                hs = th * rem if th < 1.0 else rem
+                phi = ya[14]
+                big = _rk4(ya, da, hs, p, math.cos(phi + 0.5 * hs * w),
+                           math.sin(phi + 0.5 * hs * w), math.cos(phi + hs * w),
+                           math.sin(phi + hs * w), k2, k3, k4, yt, y1)
+                if not big <= limit:
+                    status = DIVERGED
                     break
-                _store_row(samples, n_s, ts, (ts - tau) / h, h, y, k1, y1, d1, p, tmp, dtmp)
-                n_s += 1
-                k_next += 1
+                rhs(y1, p, d1)
+                tb = tau1 if th >= 1.0 else ta + hs
+                k_next, n_s, n_p, n_e = _outputs(ta, tb, ya, da, y1, d1, p, sample_tau0,
+                                                 sample_dtau, k_next, samples, n_s, poincare,
+                                                 n_p, events, n_e, want_events, tmp, dtmp)
+                for i in range(N_STATE):
+                    ya[i] = y1[i]
+                    da[i] = d1[i]
+                ta = tb
+                if th >= 1.0:
+                    break
+                # Trial step over the rest to look for a further crossing.
+                rem = tau1 - ta
+                phi = ya[14]
+                _rk4(ya, da, rem, p, math.cos(phi + 0.5 * rem * w),
+                     math.sin(phi + 0.5 * rem * w), math.cos(phi + rem * w),
+                     math.sin(phi + rem * w), k2, k3, k4, yt, y1)
+                rhs(y1, p, d1)
+                th = _first_crossing(ya, da, y1, d1, rem, p) if sub < MAX_SPLITS - 1 else 2.0
+            if status == DIVERGED:
+                break
+            for i in range(N_STATE):
+                y1[i] = ya[i]
+                d1[i] = da[i]
         if y1[14] >= TWO_PI:
-            th = (TWO_PI - y[14]) / (y1[14] - y[14])
-            _store_row(poincare, n_p, tau + th * h, th, h, y, k1, y1, d1, p, tmp, dtmp)
-            poincare[n_p, 15] = 0.0
-            n_p += 1
             y1[14] -= TWO_PI
             c1 = math.cos(y1[14])
             s1 = math.sin(y1[14])
-        if want_events:
-            crossed = False
-            for ch in range(7):
-                c = 6 if ch == 0 else ch - 1
-                b = p[29] if ch == 0 else p[11 + ch]
-                crossed |= ((y[c] - b) * (y1[c] - b) <= 0.0) | ((y[c] + b) * (y1[c] + b) <= 0.0)
-            if crossed:
-                n_e = _events_in_step(events, n_e, tau, h, y, k1, y1, d1, p)
         for i in range(N_STATE):
             y[i] = y1[i]
             k1[i] = d1[i]
@@ -283,6 +385,9 @@ def integrate(y, trig, tau_arr, p, h, n_steps, sample_tau0, sample_dtau, samples
     tau_arr[0] = tau
     trig[0] = c0
     trig[1] = s0
+    trig[2] = 1.0
+    for i in range(N_STATE):
+        dy[i] = k1[i]
     counts[C_SAMPLES] = n_s
     counts[C_POINCARE] = n_p
     counts[C_EVENTS] = n_e

@@ -53,6 +53,7 @@ class GearParams:
     # Numerics.
     steps_per_period: int = 256                # RK4 steps per mesh period
     force_sign: str = 'consistent'             # 'consistent' (default) or 'printed', see equations
+    split_at_clearances: bool = True           # split RK4 steps at dead-zone kinks (4th order)
 
     def to_dict(self) -> Dict[str, Any]:
         return asdict(self)
@@ -78,6 +79,10 @@ class GearParams:
             value = getattr(self, f.name)
             values = value if isinstance(value, list) else [value]
             if f.name == 'force_sign':
+                continue
+            if f.name == 'split_at_clearances':
+                if not isinstance(value, bool):
+                    raise ValueError('split_at_clearances: expected a bool')
                 continue
             for v in values:
                 if isinstance(v, bool) or not isinstance(v, (int, float)):
@@ -148,6 +153,7 @@ UNITS = {
     'half_backlash': 'm', 'bearing_half_clearance': 'm', 'zeta': '1',
     'bearing_damping_ratio': '1', 'bearing_damping_ratios': '1', 'omega_h': '1',
     'f_m': '1', 'lambda_e': '1', 'epsilon': '1', 'steps_per_period': '1', 'force_sign': '',
+    'split_at_clearances': '',
 }
 
 DESCRIPTIONS = {
@@ -173,5 +179,7 @@ DESCRIPTIONS = {
     'lambda_e': 'lambda, dimensionless static transmission error amplitude',
     'epsilon': 'epsilon, mesh stiffness fluctuation k(t)/k_m = 1 - eps cos(phi)',
     'steps_per_period': 'RK4 steps per mesh period',
+    'split_at_clearances': 'split RK4 steps where a clearance is crossed (keeps 4th order); '
+                           'false = plain fixed-step RK4 as in the paper',
     'force_sign': "'consistent' (energy-consistent y sign) or 'printed' (eq. 21 as printed)",
 }

@@ -142,7 +142,8 @@ class Simulator:
                            dtype=np.float64)
         if self._y.shape != (15,):
             raise ValueError('state must have 15 entries (see kernel.py)')
-        self._trig = np.array([math.cos(self._y[14]), math.sin(self._y[14])])
+        self._dy = np.zeros(15)
+        self._trig = np.array([math.cos(self._y[14]), math.sin(self._y[14]), 0.0])
         self._tau = np.zeros(1)
         self._goal_tau = 0.0
         self._events = bool(events)
@@ -194,6 +195,7 @@ class Simulator:
         self._params = new
         self._derived = derive(new)
         self._p = pack(new)
+        self._trig[2] = 0.0     # F(y) depends on the parameters: recompute at the next step
         return new
 
     def set_sample_rate(self, sample_rate: float) -> None:
@@ -216,6 +218,7 @@ class Simulator:
         phi = self._y[14]
         self._y[:] = static_equilibrium(self._params) if state is None else state
         self._y[14] = phi
+        self._trig[2] = 0.0
 
     # -- the work ---------------------------------------------------------------------------
     def advance(self, duration: float) -> Chunk:
@@ -239,7 +242,7 @@ class Simulator:
             samples = np.empty((max(est_s, 4), kernel.ROW))
             poinc = np.empty((est_p, kernel.ROW))
             events = np.empty((cap_e, kernel.EVENT_ROW))
-            kernel.integrate(self._y, self._trig, self._tau, self._p, h, remaining,
+            kernel.integrate(self._y, self._dy, self._trig, self._tau, self._p, h, remaining,
                              self._grid_tau0, dtau, samples, poinc, events, self._events,
                              self._limit, self._counts)
             c = self._counts
