@@ -10,7 +10,7 @@ gear_dyn:
     gear_inertia: 11.2e-3                # I2 [kg m^2]  (11 200 kg mm^2)
     pinion_base_radius: 0.030            # r1 [m]
     gear_mesh_radius: 0.130              # r_m [m]
-    pressure_angle: 0.3691371367968007       # alpha_n [rad] = 21.15 deg
+    pressure_angle: 0.36913713679680066      # alpha_n [rad] = 21.15 deg
     helix_angle: 0.6108652381980153          # beta [rad] = 35 deg
     pinion_cone_angle: 0.22252947962927702    # gamma_1 [rad] = 12.75 deg
     mesh_stiffness: 1.19e+9              # k_m [N/m]  (1.19e6 N/mm)

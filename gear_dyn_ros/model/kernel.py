@@ -187,25 +187,40 @@ def _events_in_step(ev, n_ev, tau, h, y0, d0, y1, d1, p):
     return n_ev
 
 
+@nb.njit(cache=True, inline='always')
+def _frozen(p):
+    """The parameter vector as a tuple: constants in registers, no aliasing with state arrays.
+
+    (Read through an array, every store into a stage array could alias ``p`` and force LLVM to
+    reload all 36 values in every right-hand-side evaluation.)
+    """
+    return (p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12],
+            p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23], p[24],
+            p[25], p[26], p[27], p[28], p[29], p[30], p[31], p[32], p[33], p[34], p[35])
+
+
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
 def _rk4(y, k1, h, p, cm, sm, c1, s1, k2, k3, k4, yt, out):
     """One classical RK4 step from (y, k1 = F(y)); stage phases given by their cos/sin.
 
     Returns max |out| so the caller can test divergence (NaN compares false)."""
-    for i in range(N_STATE):
-        yt[i] = y[i] + 0.5 * h * k1[i]
+    # The phase enters only through (cm, sm, c1, s1): stages skip it, the end adds h omega_h.
+    hh = 0.5 * h
+    for i in range(14):
+        yt[i] = y[i] + hh * k1[i]
     rhs_trig(yt, p, cm, sm, k2)
-    for i in range(N_STATE):
-        yt[i] = y[i] + 0.5 * h * k2[i]
+    for i in range(14):
+        yt[i] = y[i] + hh * k2[i]
     rhs_trig(yt, p, cm, sm, k3)
-    for i in range(N_STATE):
+    for i in range(14):
         yt[i] = y[i] + h * k3[i]
     rhs_trig(yt, p, c1, s1, k4)
     h6 = h / 6.0
     big = 0.0
-    for i in range(N_STATE):
-        out[i] = y[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    for i in range(14):
+        out[i] = y[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         big = max(big, abs(out[i]))
+    out[14] = y[14] + h * p[32]
     return big
 
 
@@ -282,6 +297,7 @@ def integrate(y, dy, trig, tau_arr, p, h, n_steps, sample_tau0, sample_dtau, sam
     tmp = np.empty(N_STATE)
     dtmp = np.empty(N_STATE)
     tau = tau_arr[0]
+    q = _frozen(p)
     w = p[32]
     split = p[P_SPLIT] != 0.0
     n_s = 0
@@ -294,7 +310,7 @@ def integrate(y, dy, trig, tau_arr, p, h, n_steps, sample_tau0, sample_dtau, sam
     cap_p = poincare.shape[0]
     cap_e = events.shape[0]
     if trig[2] == 0.0:
-        rhs_trig(y, p, trig[0], trig[1], dy)
+        rhs_trig(y, q, trig[0], trig[1], dy)
     for i in range(N_STATE):
         k1[i] = dy[i]
     c0 = trig[0]
@@ -311,11 +327,11 @@ def integrate(y, dy, trig, tau_arr, p, h, n_steps, sample_tau0, sample_dtau, sam
         sm = s0 * c_half + c0 * s_half
         c1 = cm * c_half - sm * s_half
         s1 = sm * c_half + cm * s_half
-        big = _rk4(y, k1, h, p, cm, sm, c1, s1, k2, k3, k4, yt, y1)
+        big = _rk4(y, k1, h, q, cm, sm, c1, s1, k2, k3, k4, yt, y1)
         if not big <= limit:      # also catches NaN
             status = DIVERGED
             break
-        rhs_trig(y1, p, c1, s1, d1)
+        rhs_trig(y1, q, c1, s1, d1)
         tau1 = tau + h
         crossed = False
         for ch in range(7):
