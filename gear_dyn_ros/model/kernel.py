@@ -66,40 +66,48 @@ def dead_zone(x, b):
     return x - min(max(x, -b), b)
 
 
+@nb.njit(cache=True, inline='always')
+def _frozen(p):
+    """Coefficients of the right-hand side as a tuple, products formed once per kernel call.
+
+    A tuple keeps them in registers: read through an array, every store into a stage array could
+    alias ``p`` and make LLVM reload every coefficient in every evaluation.  Layout = derived.P_*
+    except: 0..5 hold 2 zeta_ij, 18/19 2 zeta_mj, 23 s a2, 28 2 zeta_m a6, 31 lambda omega_h^2.
+    """
+    return (2.0 * p[0], 2.0 * p[1], 2.0 * p[2], 2.0 * p[3], 2.0 * p[4], 2.0 * p[5],
+            p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17],
+            2.0 * p[18], 2.0 * p[19], p[20], p[21], p[22], p[34] * p[23], p[24], p[25], p[26],
+            p[27], 2.0 * p[28] * p[27], p[29], p[30], p[31] * p[32] * p[32], p[32], p[33],
+            p[34], p[35])
+
+
 @nb.njit(cache=True, fastmath=FASTMATH)
 def rhs(y, p, dy):
     """dy = F(y) for the 15-state system; p is the packed vector of derived.pack."""
-    rhs_trig(y, p, math.cos(y[14]), math.sin(y[14]), dy)
+    rhs_trig(y, _frozen(p), math.cos(y[14]), math.sin(y[14]), dy)
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def rhs_trig(y, p, cos_phi, sin_phi, dy):
-    """F(y) with cos/sin of the phase supplied, so RK4 stages can rotate instead of re-evaluate.
+def rhs_trig(y, q, cos_phi, sin_phi, dy):
+    """F(y) given cos/sin of the phase (RK4 stages rotate them) and ``q = _frozen(p)``.
 
     (The trigonometric calls dominated the cost; the stage phases are phi, phi + h w/2 and
     phi + h w, whose cos/sin follow from one pair by the angle-addition formula.)
     """
-    k_t = 1.0 - p[30] * cos_phi
-    f_e = p[31] * p[32] * p[32] * sin_phi
-    fd = k_t * dead_zone(y[6], p[29])
+    k_t = 1.0 - q[30] * cos_phi
+    f_e = q[31] * sin_phi
+    fd = k_t * dead_zone(y[6], q[29])
     v_d = y[13]
-    n1 = 2.0 * p[18] * v_d + p[20] * fd
-    n2 = 2.0 * p[19] * v_d + p[21] * fd
-    s = p[34]
-    a1 = p[22]
-    a2 = p[23]
-    a3 = p[24]
-    acc0 = -2.0 * p[0] * y[7] - p[6] * dead_zone(y[0], p[12]) - a1 * n1
-    acc1 = -2.0 * p[1] * y[8] - p[7] * dead_zone(y[1], p[13]) - s * a2 * n1
-    acc2 = -2.0 * p[2] * y[9] - p[8] * dead_zone(y[2], p[14]) + a3 * n1
-    acc3 = -2.0 * p[3] * y[10] - p[9] * dead_zone(y[3], p[15]) + a1 * n2
-    acc4 = -2.0 * p[4] * y[11] - p[10] * dead_zone(y[4], p[16]) + s * a2 * n2
-    acc5 = -2.0 * p[5] * y[12] - p[11] * dead_zone(y[5], p[17]) - a3 * n2
-    a4 = p[25]
-    a5 = p[26]
-    a6 = p[27]
-    acc6 = (a4 * (acc0 - acc3) - a5 * (acc1 - acc4) - a6 * (acc2 - acc5)
-            - 2.0 * p[28] * a6 * v_d - a6 * fd + p[33] + f_e)
+    n1 = q[18] * v_d + q[20] * fd
+    n2 = q[19] * v_d + q[21] * fd
+    acc0 = -q[0] * y[7] - q[6] * dead_zone(y[0], q[12]) - q[22] * n1
+    acc1 = -q[1] * y[8] - q[7] * dead_zone(y[1], q[13]) - q[23] * n1
+    acc2 = -q[2] * y[9] - q[8] * dead_zone(y[2], q[14]) + q[24] * n1
+    acc3 = -q[3] * y[10] - q[9] * dead_zone(y[3], q[15]) + q[22] * n2
+    acc4 = -q[4] * y[11] - q[10] * dead_zone(y[4], q[16]) + q[23] * n2
+    acc5 = -q[5] * y[12] - q[11] * dead_zone(y[5], q[17]) - q[24] * n2
+    acc6 = (q[25] * (acc0 - acc3) - q[26] * (acc1 - acc4) - q[27] * (acc2 - acc5)
+            - q[28] * v_d - q[27] * fd + q[33] + f_e)
     for i in range(7):
         dy[i] = y[i + 7]
     dy[7] = acc0
@@ -109,7 +117,7 @@ def rhs_trig(y, p, cos_phi, sin_phi, dy):
     dy[11] = acc4
     dy[12] = acc5
     dy[13] = acc6
-    dy[14] = p[32]
+    dy[14] = q[32]
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
@@ -187,20 +195,8 @@ def _events_in_step(ev, n_ev, tau, h, y0, d0, y1, d1, p):
     return n_ev
 
 
-@nb.njit(cache=True, inline='always')
-def _frozen(p):
-    """The parameter vector as a tuple: constants in registers, no aliasing with state arrays.
-
-    (Read through an array, every store into a stage array could alias ``p`` and force LLVM to
-    reload all 36 values in every right-hand-side evaluation.)
-    """
-    return (p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12],
-            p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23], p[24],
-            p[25], p[26], p[27], p[28], p[29], p[30], p[31], p[32], p[33], p[34], p[35])
-
-
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def _rk4(y, k1, h, p, cm, sm, c1, s1, k2, k3, k4, yt, out):
+def _rk4(y, k1, h, q, cm, sm, c1, s1, k2, k3, k4, yt, out):
     """One classical RK4 step from (y, k1 = F(y)); stage phases given by their cos/sin.
 
     Returns max |out| so the caller can test divergence (NaN compares false)."""
@@ -208,19 +204,19 @@ def _rk4(y, k1, h, p, cm, sm, c1, s1, k2, k3, k4, yt, out):
     hh = 0.5 * h
     for i in range(14):
         yt[i] = y[i] + hh * k1[i]
-    rhs_trig(yt, p, cm, sm, k2)
+    rhs_trig(yt, q, cm, sm, k2)
     for i in range(14):
         yt[i] = y[i] + hh * k2[i]
-    rhs_trig(yt, p, cm, sm, k3)
+    rhs_trig(yt, q, cm, sm, k3)
     for i in range(14):
         yt[i] = y[i] + h * k3[i]
-    rhs_trig(yt, p, c1, s1, k4)
+    rhs_trig(yt, q, c1, s1, k4)
     h6 = h / 6.0
     big = 0.0
     for i in range(14):
         out[i] = y[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         big = max(big, abs(out[i]))
-    out[14] = y[14] + h * p[32]
+    out[14] = y[14] + h * q[32]
     return big
 
 
@@ -357,7 +353,7 @@ def integrate(y, dy, trig, tau_arr, p, h, n_steps, sample_tau0, sample_dtau, sam
                 rem = tau1 - ta
                 hs = th * rem if th < 1.0 else rem
                 phi = ya[14]
-                big = _rk4(ya, da, hs, p, math.cos(phi + 0.5 * hs * w),
+                big = _rk4(ya, da, hs, q, math.cos(phi + 0.5 * hs * w),
                            math.sin(phi + 0.5 * hs * w), math.cos(phi + hs * w),
                            math.sin(phi + hs * w), k2, k3, k4, yt, y1)
                 if not big <= limit:
@@ -377,7 +373,7 @@ def integrate(y, dy, trig, tau_arr, p, h, n_steps, sample_tau0, sample_dtau, sam
                 # Trial step over the rest to look for a further crossing.
                 rem = tau1 - ta
                 phi = ya[14]
-                _rk4(ya, da, rem, p, math.cos(phi + 0.5 * rem * w),
+                _rk4(ya, da, rem, q, math.cos(phi + 0.5 * rem * w),
                      math.sin(phi + 0.5 * rem * w), math.cos(phi + rem * w),
                      math.sin(phi + rem * w), k2, k3, k4, yt, y1)
                 rhs(y1, p, d1)
