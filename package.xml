@@ -4,8 +4,10 @@
   <name>gear_dyn_ros</name>
   <version>0.1.0</version>
   <description>
-    Nonlinear gear-pair dynamics (backlash, time-varying mesh stiffness) as a ROS 2
-    simulation node, with MCAP recording/replay and bifurcation analysis tools.
+    Real-time simulation of the nonlinear coupled bending-torsional dynamics of a spiral bevel
+    gear pair on thrust bearings (time-varying mesh stiffness, static transmission error, gear
+    backlash, bearing clearances) as a ROS 2 node streaming standard messages, with MCAP
+    recording/replay and Poincare, spectrum and bifurcation analysis.
   </description>
   <maintainer email="gear-dyn-ros@example.com">gear_dyn_ros maintainers</maintainer>
   <license>Apache-2.0</license>

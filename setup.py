@@ -17,7 +17,7 @@ setup(
     zip_safe=True,
     maintainer='gear_dyn_ros maintainers',
     maintainer_email='gear-dyn-ros@example.com',
-    description='Nonlinear gear-pair dynamics simulation, recording and analysis for ROS 2',
+    description='Spiral bevel gear pair nonlinear dynamics: ROS 2 sim node, MCAP, analysis',
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={
