@@ -1,0 +1,60 @@
+"""Benchmark: the paper's Figure 2(a) sweep at full resolution, serial vs parallel.
+
+omega_h = 0.2 ... 2.3 in steps of 0.001 (2101 points), 300 transient + 100 recorded mesh
+periods per point, 256 RK4 steps per period, continuation from point to point.  Both runs use
+the same continuation segments, so they must give the same section points bit for bit; the
+script checks that and prints the wall times and their ratio.
+
+    eval "$(./run env)"; python bench/bench_bifurcation.py [--lyapunov] [--points N]
+"""
+
+import argparse
+import time
+
+import numba
+import numpy as np
+
+from gear_dyn_ros.analysis.sweep import sweep
+from gear_dyn_ros.model import GearParams
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--points', type=int, default=2101, help='omega_h values in [0.2, 2.3]')
+    ap.add_argument('--transient', type=int, default=300)
+    ap.add_argument('--record', type=int, default=100)
+    ap.add_argument('--lyapunov', action='store_true', help='also a largest exponent per point')
+    ap.add_argument('--skip-serial', action='store_true')
+    args = ap.parse_args()
+    base = GearParams()
+    values = np.linspace(0.2, 2.3, args.points)
+    threads = numba.get_num_threads()
+    kw = dict(transient_periods=args.transient, record_periods=args.record,
+              segments=threads, progress=False, lyapunov=args.lyapunov)
+    # Compile (or load the cache) outside the timed runs.
+    sweep(base, 'omega_h', values[:4], 2, 2, parallel=True, progress=False,
+          lyapunov=args.lyapunov)
+    sweep(base, 'omega_h', values[:4], 2, 2, parallel=False, progress=False,
+          lyapunov=args.lyapunov)
+    steps = args.points * (args.transient + args.record) * base.steps_per_period
+    if args.lyapunov:
+        steps += args.points * args.record * base.steps_per_period
+    t0 = time.perf_counter()
+    par = sweep(base, 'omega_h', values, parallel=True, **kw)
+    t_par = time.perf_counter() - t0
+    print(f'points {args.points}, periods {args.transient}+{args.record}, '
+          f'{base.steps_per_period} steps/period, {steps:.3g} RK4 steps, '
+          f'threads {threads}, segments {threads}, lyapunov {args.lyapunov}')
+    print(f'parallel: {t_par:7.2f} s  ({steps / t_par / 1e6:.1f} M steps/s)')
+    if not args.skip_serial:
+        t0 = time.perf_counter()
+        ser = sweep(base, 'omega_h', values, parallel=False, **kw)
+        t_ser = time.perf_counter() - t0
+        same = (np.array_equal(ser.d, par.d, equal_nan=True)
+                and np.array_equal(ser.v, par.v, equal_nan=True))
+        print(f'serial:   {t_ser:7.2f} s  ({steps / t_ser / 1e6:.1f} M steps/s)')
+        print(f'speed-up serial/parallel: {t_ser / t_par:.2f}x; identical points: {same}')
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,398 @@
+"""Analysis of one run: section, spectrum, impacts, largest Lyapunov exponent, classification.
+
+Recordings and direct Simulator runs are turned into the same :class:`RunArrays` (SI arrays as
+the ROS interface carries them) and go through the one function :func:`analyze_arrays`, so a
+recording and a direct run with the same parameters are analysed identically.
+
+Classification (thresholds below, evidence kept in the report):
+
+* **nT-periodic** -- the Poincare points return within ``tol = rtol * spread + atol`` after n
+  mesh periods (smallest n <= N_MAX); the spectrum over a multiple of n mesh periods must agree
+  (>= 99.9 % of the power on the omega_h/n lattice, and for n > 1 sub-harmonic lines whose j
+  have no common factor with n).
+* **chaotic** -- not periodic, and the largest Lyapunov exponent (two-trajectory method on the
+  model from the run's state) is > LYAP_CHAOS per mesh period and > 3 standard errors.
+* **quasi-periodic** -- not periodic and the exponent is zero within max(LYAP_CHAOS, 3 se).
+* otherwise **unresolved**: a negative exponent but no period <= N_MAX (a long period, or the
+  transient has not died out), or an exponent near zero while the section points still
+  contract (spread of the later half < SETTLING_RATIO x the earlier half: settling slowly
+  near a bifurcation, not a torus).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from ..model import CHANNEL_NAMES, KIND_NAMES, Simulator
+from ..model.derived import derive
+from ..model.params import GearParams, PARAM_NAMES
+from . import poincare as pc
+from .lyapunov import gear_exponent
+from .sweep import SETTLING_RATIO
+from .spectrum import amplitude_spectrum, find_lines, spectral_period_check
+
+LYAP_CHAOS = 0.01           # per mesh period
+DEFAULT_TRANSIENT = 300     # mesh periods discarded at the start of every segment
+MIN_PERIODS = 32            # shortest analysis window accepted after the transient
+MIN_SAMPLES_PER_PERIOD = 4.0    # below: the mesh-frequency line aliases, no spectral check
+IMPACT_KINDS = ('drive_contact_loss', 'drive_impact', 'back_impact', 'back_release')
+
+
+@dataclass
+class RunArrays:
+    """One segment of constant parameters, in SI, as the ROS topics carry it."""
+
+    params: GearParams
+    t: np.ndarray                       # sample times [s]
+    delta: np.ndarray                   # [m]
+    delta_dot: np.ndarray               # [m/s]
+    positions: Optional[np.ndarray]     # (n, 7) [m]: delta, x1, y1, z1, x2, y2, z2
+    velocities: Optional[np.ndarray]    # (n, 7) [m/s]
+    poincare_t: np.ndarray              # [s]
+    poincare_delta: np.ndarray          # [m]
+    poincare_delta_dot: np.ndarray      # [m/s]
+    event_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    event_kind: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
+    event_channel: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
+    event_velocity: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    t_start: float = 0.0                # segment start [s] (the transient counts from here)
+    t_end: float = math.inf
+    mesh_force: Optional[np.ndarray] = None     # [N]
+    source: str = ''
+    changes: Dict[str, Any] = field(default_factory=dict)
+    sample_rate: Optional[float] = None         # [Hz], when the source states it
+
+    def window(self, t0: float, t1: float) -> 'RunArrays':
+        """The part of the run in [t0, t1)."""
+        s = (self.t >= t0) & (self.t < t1)
+        q = (self.poincare_t >= t0) & (self.poincare_t < t1)
+        e = (self.event_t >= t0) & (self.event_t < t1)
+        pick = (lambda a, m: None if a is None else a[m])
+        return RunArrays(
+            params=self.params, t=self.t[s], delta=self.delta[s], delta_dot=self.delta_dot[s],
+            positions=pick(self.positions, s), velocities=pick(self.velocities, s),
+            poincare_t=self.poincare_t[q], poincare_delta=self.poincare_delta[q],
+            poincare_delta_dot=self.poincare_delta_dot[q], event_t=self.event_t[e],
+            event_kind=self.event_kind[e], event_channel=self.event_channel[e],
+            event_velocity=self.event_velocity[e], t_start=max(self.t_start, t0),
+            t_end=min(self.t_end, t1), mesh_force=pick(self.mesh_force, s),
+            source=self.source, changes=dict(self.changes), sample_rate=self.sample_rate)
+
+
+# -- sources ----------------------------------------------------------------------------------
+
+def simulate_arrays(params: GearParams, duration: float, sample_rate: Optional[float] = None,
+                    chunk_s: float = 0.02) -> RunArrays:
+    """A direct Simulator run from static equilibrium (t = 0), as :class:`RunArrays`.
+
+    ``sample_rate`` defaults to 64 samples per mesh period.
+    """
+    d = derive(params)
+    fs = float(sample_rate) if sample_rate else 64.0 * d.mesh_frequency_hz
+    sim = Simulator(params, sample_rate=fs, events=True)
+    parts = []
+    left = duration
+    while left > 1e-15:
+        step = min(chunk_s, left)
+        parts.append(sim.advance(step))
+        left -= step
+        if parts[-1].diverged:
+            break
+    cat = (lambda f: np.concatenate([f(c) for c in parts]) if parts else np.zeros(0))
+    t = cat(lambda c: c.samples.t)
+    pos = np.concatenate([np.column_stack([c.samples.delta, c.samples.disp]) for c in parts])
+    vel = np.concatenate([np.column_stack([c.samples.delta_dot, c.samples.vel])
+                          for c in parts])
+    kinds = cat(lambda c: c.events.kind).astype(int)
+    chans = cat(lambda c: c.events.channel).astype(int)
+    return RunArrays(
+        params=params, t=t, delta=pos[:, 0], delta_dot=vel[:, 0], positions=pos,
+        velocities=vel, poincare_t=cat(lambda c: c.poincare.t),
+        poincare_delta=cat(lambda c: c.poincare.delta),
+        poincare_delta_dot=cat(lambda c: c.poincare.delta_dot),
+        event_t=cat(lambda c: c.events.t),
+        event_kind=np.array([KIND_NAMES[k] for k in kinds], dtype=object),
+        event_channel=np.array([CHANNEL_NAMES[c] for c in chans], dtype=object),
+        event_velocity=cat(lambda c: c.events.velocity), t_start=0.0, t_end=sim.t,
+        mesh_force=cat(lambda c: c.samples.mesh_force), source='simulator', sample_rate=fs)
+
+
+def params_from_dict(values: Dict[str, Any], base: Optional[GearParams] = None) -> GearParams:
+    """GearParams from a recorded parameter dict (node-only entries such as sample_rate are
+    ignored; ints become floats where the model holds floats)."""
+    base = base or GearParams()
+    kw: Dict[str, Any] = {}
+    for name in PARAM_NAMES:
+        if name not in values:
+            continue
+        value = values[name]
+        template = getattr(base, name)
+        if isinstance(template, bool):
+            value = bool(value)
+        elif isinstance(template, float) and isinstance(value, (int, float)):
+            value = float(value)
+        elif isinstance(template, list):
+            value = [float(x) for x in value]
+        elif isinstance(template, int) and not isinstance(template, bool):
+            value = int(value)
+        kw[name] = value
+    return base.with_changes(**kw)
+
+
+def recording_segments(path: str, split_on: Sequence[str] = ()) -> List[RunArrays]:
+    """Read an MCAP run and cut it at every change of a model parameter (or sample_rate)."""
+    from ..recording.reader import RunReader     # late: the analysis works without it
+    with RunReader(path) as run:
+        values = dict(run.parameters)
+        changes = list(run.parameter_changes())
+        s = run.samples()
+        p = run.poincare()
+        e = run.events()
+    keys = set(PARAM_NAMES) | {'sample_rate'} | set(split_on)
+    bounds: List[Tuple[float, Dict[str, Any]]] = [(-math.inf, {})]
+    current = dict(values)
+    for t_c, change in changes:         # only real changes cut (re-announced values do not)
+        relevant = {k: v for k, v in change.items() if k in keys and current.get(k) != v}
+        if relevant:
+            current.update(relevant)
+            bounds.append((float(t_c), relevant))
+    t_first = float(s.t[0]) if len(s.t) else 0.0
+    out = []
+    for k, (t0, change) in enumerate(bounds):
+        values.update(change)
+        t1 = bounds[k + 1][0] if k + 1 < len(bounds) else math.inf
+        seg = RunArrays(
+            params=params_from_dict(values), t=np.asarray(s.t, float),
+            delta=np.asarray(s.delta, float), delta_dot=np.asarray(s.delta_dot, float),
+            positions=np.asarray(s.positions, float), velocities=np.asarray(s.velocities, float),
+            poincare_t=np.asarray(p.t, float), poincare_delta=np.asarray(p.delta, float),
+            poincare_delta_dot=np.asarray(p.delta_dot, float), event_t=np.asarray(e.t, float),
+            event_kind=np.asarray(e.kind, dtype=object),
+            event_channel=np.asarray(e.channel, dtype=object),
+            event_velocity=np.asarray(e.velocity, float), t_start=max(t0, t_first),
+            mesh_force=np.asarray(s.mesh_force, float), source=path, changes=change,
+            sample_rate=(float(values['sample_rate']) if 'sample_rate' in values else None))
+        seg = seg.window(max(t0, t_first), t1)
+        if seg.t.size:
+            out.append(seg)
+    return out
+
+
+# -- the analysis -------------------------------------------------------------------------------
+
+def _state_at_sample(run: RunArrays, k: int) -> Optional[np.ndarray]:
+    """Full model state (15) at sample k from positions/velocities and the section times."""
+    if run.positions is None or run.velocities is None:
+        return None
+    d = derive(run.params)
+    before = run.poincare_t[run.poincare_t <= run.t[k]]
+    if before.size == 0:
+        return None
+    phi = (run.params.omega_h * d.omega_n * (run.t[k] - before[-1])) % (2.0 * math.pi)
+    y = np.empty(15)
+    y[0:6] = run.positions[k, 1:7] / d.b_c
+    y[6] = run.positions[k, 0] / d.b_c
+    y[7:13] = run.velocities[k, 1:7] / (d.b_c * d.omega_n)
+    y[13] = run.velocities[k, 0] / (d.b_c * d.omega_n)
+    y[14] = phi
+    return y
+
+
+def _impacts(run: RunArrays, periods: float, backlash_m: float) -> dict:
+    """Tooth-contact statistics by kind; the regime follows the paper's "tooth impact"
+    (the teeth separate, |delta| < b, at some time)."""
+    d_min = float(np.min(run.delta)) if run.delta.size else math.nan
+    separated = np.abs(run.delta) < backlash_m
+    kinds = np.asarray(run.event_kind, dtype=object)
+    chans = np.asarray(run.event_channel, dtype=object)
+    mesh = chans == 'mesh'
+    counts = {k: int(np.sum(mesh & (kinds == k))) for k in IMPACT_KINDS}
+    vel = {}
+    for k in ('drive_impact', 'back_impact'):
+        sel = mesh & (kinds == k)
+        vel[k] = float(np.mean(np.abs(run.event_velocity[sel]))) if np.any(sel) else None
+    bearing = {c: int(np.sum((chans == c) & (kinds == 'bearing_contact')))
+               for c in CHANNEL_NAMES[1:]}
+    if counts['back_impact'] > 0:
+        regime = 'double-sided impacts (drive and back side)'
+    elif counts['drive_contact_loss'] > 0 or counts['drive_impact'] > 0 or d_min < backlash_m:
+        regime = 'single-sided impacts (teeth separate, no back-side contact)'
+    else:
+        regime = 'no tooth impact (teeth stay in drive-side contact)'
+    return {
+        'regime': regime, 'counts': counts,
+        'per_mesh_period': {k: v / periods for k, v in counts.items()},
+        'mean_impact_speed_m_per_s': vel, 'bearing_contacts': bearing,
+        'delta_min_m': d_min, 'half_backlash_m': backlash_m,
+        'max_separation_m': max(0.0, backlash_m - d_min) if math.isfinite(d_min) else None,
+        'separated_time_fraction': float(np.mean(separated)) if separated.size else None,
+    }
+
+
+def _curve_gap(dd: np.ndarray, vv: np.ndarray) -> float:
+    """Largest gap between angle-sorted section points / spread: small on a closed curve."""
+    if dd.size < 8:
+        return math.nan
+    spread = max(np.ptp(dd), np.ptp(vv))
+    if spread <= 0:
+        return 0.0
+    ang = np.arctan2((vv - vv.mean()) / max(np.ptp(vv), 1e-300),
+                     (dd - dd.mean()) / max(np.ptp(dd), 1e-300))
+    o = np.argsort(ang)
+    x, y = dd[o], vv[o]
+    gaps = np.hypot(np.diff(np.r_[x, x[0]]), np.diff(np.r_[y, y[0]]))
+    return float(np.max(gaps) / spread)
+
+
+def analyze_arrays(run: RunArrays, transient_periods: int = DEFAULT_TRANSIENT,
+                   lyapunov_periods: int = 1000, lyapunov_discard: int = 50,
+                   n_max: int = pc.N_MAX, rtol: float = pc.RTOL, atol: float = pc.ATOL,
+                   max_ratio: float = 4.0) -> Dict[str, Any]:
+    """Analyse one constant-parameter segment; returns the JSON-ready report plus ``_plot``."""
+    params = run.params
+    d = derive(params)
+    b_c, w_n = d.b_c, d.omega_n
+    period = 2.0 * math.pi / (params.omega_h * w_n)         # mesh period [s]
+    t_end = float(run.t[-1]) if run.t.size else run.t_start
+    notes = []
+    # Half a period more: a run from phi = 0 has its section points at whole periods, and a
+    # window edge on one of them would make ns-rounded recorded stamps decide its inclusion.
+    t0 = run.t_start + (transient_periods + 0.5) * period
+    if (t_end - t0) / period < MIN_PERIODS:
+        t0 = run.t_start + 0.5 * (t_end - run.t_start)
+        notes.append(f'segment too short for a {transient_periods}-period transient: '
+                     f'the first half is discarded instead')
+    win = run.window(t0, math.inf)
+    avail = (t_end - float(win.t[0])) / period if win.t.size else 0.0
+    n_avail = int(math.floor(avail + 1e-9))
+    D = win.poincare_delta / b_c
+    V = win.poincare_delta_dot / (b_c * w_n)
+    section = pc.analyse_section(D, V, n_max, rtol, atol)
+    n = section['period']
+    section['curve_gap'] = _curve_gap(D, V)
+    half = D.size // 2
+    first = float(pc._spread(D[:half], V[:half])) if half >= 4 else math.nan
+    section['spread_ratio_late_early'] = (float(pc._spread(D[half:], V[half:])) / first
+                                          if first and math.isfinite(first) else math.nan)
+    settling = section['spread_ratio_late_early'] < SETTLING_RATIO
+
+    # Spectrum of delta/b_c over a whole number of mesh periods (a multiple of n if periodic).
+    x = win.delta / b_c
+    spec_periods = n_avail
+    if n > 0:
+        spec_periods = n * (n_avail // n)
+    elif n_avail >= 48:
+        spec_periods = 12 * (n_avail // 12)
+    spec = amplitude_spectrum(win.t, x, period, spec_periods, float(win.t[0]), max_ratio)
+    lines = find_lines(spec, 1e-3)
+    fs = run.sample_rate or 1.0 / float(np.median(np.diff(win.t)))
+    per_period = fs * period
+    aliased = per_period < MIN_SAMPLES_PER_PERIOD
+    if aliased:
+        notes.append(f'{fs:g} Hz is {per_period:.2f} samples per mesh period: the spectrum '
+                     f'above {0.5 * per_period:.2f} omega_h folds back (aliasing), so it is not '
+                     f'used to confirm the period; Poincare points are exact regardless')
+    check = spectral_period_check(spec, n) if n > 0 and not aliased else None
+    line_power = 0.0
+    a2 = spec.amplitude[1:] ** 2
+    for ln in lines:
+        k = ln['bin']
+        line_power += float(np.sum(spec.amplitude[max(1, k - 1):k + 2] ** 2))
+    broadband = 1.0 - min(1.0, line_power / float(np.sum(a2))) if np.sum(a2) > 0 else 0.0
+
+    # Largest Lyapunov exponent from the model, started at the first sample after a section.
+    lyap = None
+    if lyapunov_periods > 0:
+        k0 = int(np.searchsorted(win.t, win.poincare_t[0])) if win.poincare_t.size else 0
+        y0 = _state_at_sample(win, min(k0, win.t.size - 1)) if win.t.size else None
+        if y0 is None:
+            notes.append('no bearing states in the run: exponent not computed')
+        else:
+            lyap = gear_exponent(params, y0, lyapunov_periods, lyapunov_discard)
+
+    lam = lyap['per_mesh_period'] if lyap else math.nan
+    err = lyap['per_mesh_period_stderr'] if lyap else math.nan
+    if n > 0:
+        label = f'{n}T-periodic'
+    elif lyap is None or not math.isfinite(lam):
+        label = 'nonperiodic'
+    elif lam > LYAP_CHAOS and lam > 3.0 * err:
+        label = 'chaotic'
+    elif abs(lam) <= max(LYAP_CHAOS, 3.0 * err) and not settling:
+        label = 'quasi-periodic'
+    else:
+        label = 'unresolved'
+    consistent: Optional[bool] = None if aliased else True
+    if n > 0:
+        spectral_ok = True if check is None else bool(check['agrees'])
+        consistent = (None if check is None else spectral_ok) if not (
+            lyap and lam > LYAP_CHAOS and lam > 3.0 * err) else False
+    imp = _impacts(win, avail, params.half_backlash)
+
+    report = {
+        'source': run.source,
+        'segment': {'t_start_s': run.t_start, 't_end_s': t_end, 'analysed_from_s': t0,
+                    'transient_periods': transient_periods, 'analysed_periods': avail,
+                    'parameter_changes_at_start': run.changes},
+        'parameters': {k: v for k, v in params.to_dict().items()},
+        'mesh_frequency_hz': d.mesh_frequency_hz, 'mesh_period_s': period,
+        'omega_n_rad_per_s': w_n, 'b_c_m': b_c,
+        'classification': {
+            'motion': label, 'period_n': n if n > 0 else None,
+            'consistent_with_spectrum': consistent,
+            'lyapunov_per_mesh_period': lam, 'lyapunov_stderr': err,
+            'impact_regime': imp['regime'],
+            'thresholds': {'section_rtol': rtol, 'section_atol_bc': atol, 'n_max': n_max,
+                           'lyapunov_chaos_per_period': LYAP_CHAOS, 'sigma': 3.0,
+                           'settling_spread_ratio': SETTLING_RATIO,
+                           'spectrum_lattice_fraction': 0.999},
+        },
+        'poincare': {**section, 'D_dimensionless': D[:64].tolist(),
+                     'D_dot_dimensionless': V[:64].tolist()},
+        'spectrum': {'signal': 'delta/b_c', 'n_periods': spec.n_periods, 'window': 'hann',
+                     'bin_width_ratio': spec.bin_width, 'mean': spec.mean,
+                     'lines': [{**ln, 'frequency_hz': ln['ratio'] * d.mesh_frequency_hz,
+                                'amplitude_m': ln['amplitude'] * b_c} for ln in lines],
+                     'broadband_fraction': broadband, 'period_check': check,
+                     'samples_per_mesh_period': per_period, 'aliased': aliased},
+        'lyapunov': lyap,
+        'impacts': imp,
+        'response_si': {
+            'delta_min_m': float(np.min(win.delta)), 'delta_max_m': float(np.max(win.delta)),
+            'delta_rms_m': float(np.sqrt(np.mean(win.delta ** 2))),
+            'delta_dot_max_abs_m_per_s': float(np.max(np.abs(win.delta_dot))),
+            'mesh_force_min_N': (float(np.min(win.mesh_force))
+                                 if win.mesh_force is not None and win.mesh_force.size
+                                 else None),
+            'mesh_force_max_N': (float(np.max(win.mesh_force))
+                                 if win.mesh_force is not None and win.mesh_force.size
+                                 else None),
+        },
+        'notes': notes,
+    }
+    report['_plot'] = {'tau': win.t * w_n, 'D': x, 'Ddot': win.delta_dot / (b_c * w_n),
+                       'PD': D, 'PV': V, 'ratio': spec.ratio, 'amp': spec.amplitude,
+                       'period_tau': 2.0 * math.pi / params.omega_h, 'label': label,
+                       'omega_h': params.omega_h}
+    return report
+
+
+def public(report: Dict[str, Any]) -> Dict[str, Any]:
+    """The report without its plotting arrays (what goes into the JSON file)."""
+    return {k: v for k, v in report.items() if not k.startswith('_')}
+
+
+def analyze_direct(params: GearParams, periods: int = 600, sample_rate: Optional[float] = None,
+                   **kw: Any) -> Dict[str, Any]:
+    """Simulate ``periods`` mesh periods from rest and analyse them."""
+    duration = periods * 2.0 * math.pi / (params.omega_h * derive(params).omega_n)
+    return analyze_arrays(simulate_arrays(params, duration, sample_rate), **kw)
+
+
+def analyze_recording(path: str, **kw: Any) -> List[Dict[str, Any]]:
+    """One report per constant-parameter segment of an MCAP recording."""
+    return [analyze_arrays(seg, **kw) for seg in recording_segments(path)]
