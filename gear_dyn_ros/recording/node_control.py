@@ -1,0 +1,286 @@
+"""RecordingControl: the node's recording parameters and services, wired to an McapRecorder.
+
+Why in-process: the node serializes each message once, publishes the bytes and hands the same
+bytes to its sinks, so nothing is lost to DDS and no second subscriber competes for CPU.
+
+Parameters (declared here): ``record_path`` ('' = off; a folder gets a timestamped file; set
+at start or live), ``record_compression`` ('zstd' | 'lz4' | 'none', next recording),
+``record_flush_interval`` (s of wall time, bounds what a power cut can lose).  Services
+(std_srvs/Trigger): ``~/start_recording`` (record_path, or the working folder when empty) and
+``~/stop_recording``.  ``close()`` is idempotent and runs from the node's ``destroy_node``.
+"""
+
+from __future__ import annotations
+
+import atexit
+import datetime
+import json
+import os
+import threading
+from typing import Any, Dict, List, Optional, Tuple
+import weakref
+
+from .. import interface
+from . import schemas
+from .writer import COMPRESSIONS, McapRecorder, PARAMETER_EVENTS, RecorderError
+
+PARAMETERS_RECORD = 'gear_dyn_parameters'
+RECORDING_RECORD = 'gear_dyn_recording'
+
+# diagnostic_msgs/DiagnosticStatus levels
+OK, WARN, ERROR = 0, 1, 2
+
+
+def _type_name_of(cls: Any) -> str:
+    """Generated message class -> 'pkg/msg/Type'."""
+    parts = cls.__module__.split('.')
+    return f'{parts[0]}/{parts[1]}/{cls.__name__}'
+
+
+def _json_value(value: Any) -> str:
+    def default(o: Any) -> Any:
+        if hasattr(o, 'tolist'):
+            return o.tolist()
+        try:
+            return list(o)
+        except TypeError:
+            return str(o)
+    return json.dumps(value, default=default)
+
+
+class RecordingControl:
+    """Recording parameters + services of a node that offers ``add_sink``/``remove_sink``."""
+
+    def __init__(self, node: Any) -> None:
+        from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+        from std_srvs.srv import Trigger
+        self._node = node
+        self._lock = threading.RLock()
+        self._recorder: Optional[McapRecorder] = None
+        self._closed = False
+        self._last_error = ''
+        self._last_file = ''
+        self._path_param = ''
+        node.declare_parameter('record_path', '', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            description="MCAP recording target: '' = off, a folder (existing or ending in '/')"
+                        ' gets a timestamped file name, else the .mcap file itself'))
+        node.declare_parameter('record_compression', 'zstd', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            description='chunk compression of the next recording',
+            additional_constraints="one of 'zstd', 'lz4', 'none'"))
+        node.declare_parameter('record_flush_interval', 1.0, ParameterDescriptor(
+            type=ParameterType.PARAMETER_DOUBLE,
+            description='wall time [s] after which an open chunk is written and synced',
+            additional_constraints='> 0'))
+        node.add_on_set_parameters_callback(self._validate)
+        node.add_post_set_parameters_callback(self._after_set)
+        self._srv_start = node.create_service(Trigger, '~/start_recording', self._srv_start_cb)
+        self._srv_stop = node.create_service(Trigger, '~/stop_recording', self._srv_stop_cb)
+        self._hook_destroy(node)
+        ref = weakref.ref(self)
+        atexit.register(lambda: ref() is not None and ref().close())
+        path = node.get_parameter('record_path').value
+        if path:
+            self._path_param = path
+            self.start(path)
+
+    # -- public API -------------------------------------------------------------------------
+    @property
+    def recorder(self) -> Optional[McapRecorder]:
+        return self._recorder
+
+    @property
+    def recording(self) -> bool:
+        return self._recorder is not None and self._recorder.active
+
+    @property
+    def last_file(self) -> str:
+        return self._last_file
+
+    def status(self) -> Tuple[int, str, Dict[str, str]]:
+        """(level, message, values) for a /diagnostics status of the recorder."""
+        rec = self._recorder
+        values = {'file': self._last_file}
+        if rec is not None:
+            values.update(messages=str(rec.message_count), flushed=str(rec.durable_count),
+                          bytes=str(rec.bytes_written))
+        if self._last_error:
+            return ERROR, self._last_error, values
+        if self.recording:
+            return OK, f'recording to {rec.path}', values
+        return OK, 'not recording', values
+
+    def start(self, path: Optional[str] = None) -> Tuple[bool, str]:
+        """Open a new recording (stops a running one first)."""
+        with self._lock:
+            if self._closed:
+                return False, 'recording control is closed'
+            self._stop_locked()
+            node = self._node
+            target = path or node.get_parameter('record_path').value or os.getcwd()
+            compression = node.get_parameter('record_compression').value
+            interval = float(node.get_parameter('record_flush_interval').value)
+            try:
+                rec = McapRecorder(target, compression=compression, flush_interval=interval,
+                                   on_error=self._on_error,
+                                   parameter_node=node.get_fully_qualified_name())
+            except (RecorderError, OSError, ValueError) as exc:
+                self._last_error = f'cannot start recording: {exc}'
+                node.get_logger().error(self._last_error)
+                return False, self._last_error
+            self._last_error = ''
+            self._last_file = rec.path
+            try:
+                self._declare_channels(rec)
+                rec.add_metadata(PARAMETERS_RECORD, self._parameter_snapshot())
+                rec.add_metadata(RECORDING_RECORD, {
+                    'node': node.get_fully_qualified_name(),
+                    'started': datetime.datetime.now().astimezone().isoformat(),
+                    'compression': compression, 'flush_interval_s': repr(interval),
+                    'ros_distro': os.environ.get('ROS_DISTRO', 'jazzy'),
+                    'log_time': 'simulation time [ns]'})
+            except schemas.SchemaError as exc:
+                rec.close()
+                self._last_error = f'cannot start recording: {exc}'
+                node.get_logger().error(self._last_error)
+                return False, self._last_error
+            self._recorder = rec
+            node.add_sink(rec)
+            if not rec.active:          # a write error already happened (e.g. disk full)
+                return False, self._last_error or 'recording failed'
+            node.get_logger().info(f'recording to {rec.path} ({compression}, '
+                                   f'flush every {interval:g} s)')
+            return True, rec.path
+
+    def stop(self) -> Tuple[bool, str]:
+        """Finish the current file (summary and index) and detach from the node."""
+        with self._lock:
+            if self._recorder is None:
+                return False, 'not recording'
+            return True, self._stop_locked()
+
+    def close(self) -> None:
+        """Stop recording for good; safe to call any number of times (shutdown paths)."""
+        with self._lock:
+            if self._closed:
+                return
+            self._stop_locked()
+            self._closed = True
+
+    # -- internals --------------------------------------------------------------------------
+    def _stop_locked(self) -> str:
+        rec = self._recorder
+        if rec is None:
+            return 'not recording'
+        self._recorder = None
+        try:
+            self._node.remove_sink(rec)
+        except (ValueError, KeyError, AttributeError):
+            pass
+        rec.close()
+        msg = f'closed {rec.path}: {rec.durable_count} messages'
+        if rec.error:
+            msg += f' (stopped early: {rec.error})'
+        try:
+            self._node.get_logger().info(msg)
+        except Exception:  # noqa: B902 - logging may be gone during interpreter shutdown
+            pass
+        return msg
+
+    def _declare_channels(self, rec: McapRecorder) -> None:
+        """Channels for every topic the node publishes, so empty topics still show up."""
+        node = self._node
+        seen = set()
+        for pub in list(node.publishers):
+            topic = pub.topic_name
+            if topic == '/rosout' or topic in seen:
+                continue
+            seen.add(topic)
+            rec.add_channel(topic, _type_name_of(pub.msg_type), pub.qos_profile)
+        for topic, type_name, qos in interface.TOPICS.values():
+            full = interface.resolve(topic, node.get_name(), node.get_namespace())
+            if full not in seen:
+                seen.add(full)
+                rec.add_channel(full, type_name, schemas.qos_from_tuple(qos))
+        if PARAMETER_EVENTS not in seen:
+            from rclpy.qos import qos_profile_parameter_events
+            rec.add_channel(PARAMETER_EVENTS, 'rcl_interfaces/msg/ParameterEvent',
+                            qos_profile_parameter_events)
+
+    def _parameter_snapshot(self) -> Dict[str, str]:
+        node = self._node
+        snap = getattr(node, 'parameter_snapshot', None)
+        if callable(snap):
+            values = dict(snap())
+        else:
+            values = {name: p.value for name, p in node._parameters.items()}
+        return {str(k): _json_value(v) for k, v in sorted(values.items())}
+
+    def _on_error(self, message: str) -> None:
+        self._last_error = message
+        try:
+            self._node.get_logger().error(message + '; streaming continues')
+        except Exception:  # noqa: B902
+            pass
+        report = getattr(self._node, 'report_recording_error', None)
+        if callable(report):
+            report(message)
+
+    def _validate(self, params: List[Any]) -> Any:
+        from rcl_interfaces.msg import SetParametersResult
+        for p in params:
+            if p.name == 'record_compression' and p.value not in COMPRESSIONS:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'record_compression must be one of {COMPRESSIONS}, got {p.value!r}')
+            if p.name == 'record_flush_interval':
+                try:
+                    ok = float(p.value) > 0.0
+                except (TypeError, ValueError):
+                    ok = False
+                if not ok:
+                    return SetParametersResult(
+                        successful=False, reason='record_flush_interval must be > 0 s')
+        return SetParametersResult(successful=True)
+
+    def _after_set(self, params: List[Any]) -> None:
+        for p in params:
+            if p.name == 'record_flush_interval' and self._recorder is not None:
+                self._recorder.flush_interval = float(p.value)
+            if p.name != 'record_path':
+                continue
+            path = p.value or ''
+            if path == self._path_param and (self.recording or not path):
+                continue
+            self._path_param = path
+            if path:
+                self.start(path)
+            else:
+                self.stop()
+
+    def _srv_start_cb(self, request: Any, response: Any) -> Any:
+        with self._lock:
+            if self.recording:
+                response.success = False
+                response.message = f'already recording to {self._recorder.path}'
+                return response
+        response.success, response.message = self.start()
+        return response
+
+    def _srv_stop_cb(self, request: Any, response: Any) -> Any:
+        response.success, response.message = self.stop()
+        return response
+
+    def _hook_destroy(self, node: Any) -> None:
+        """Make ``node.destroy_node()`` finish the file first (SIGINT/SIGTERM shutdown path)."""
+        original = node.destroy_node
+        ref = weakref.ref(self)
+
+        def destroy_node(*args: Any, **kwargs: Any) -> Any:
+            ctl = ref()
+            if ctl is not None:
+                ctl.close()
+            return original(*args, **kwargs)
+
+        node.destroy_node = destroy_node

@@ -1,0 +1,269 @@
+"""Schema text, type hashes, type import and QoS YAML as rosbag2's MCAP storage writes them.
+
+Why by hand: rosbag2 is not installable from PyPI, yet `ros2 bag info/play`, Foxglove and any
+MCAP reader must accept our files.  rosbag2 (Jazzy) builds a ``ros2msg`` schema as the root
+``.msg`` text followed, depth first and in sorted order of first appearance, by every dependency
+as ``'=' * 80 + '\\nMSG: pkg/Type\\n' + text`` (rosbag2_cpp LocalMessageDefinitionSource); the
+channel metadata carries ``offered_qos_profiles`` (a YAML list of profiles with string policy
+names, rosbag2 metadata version >= 9) and ``topic_type_hash`` (``RIHS01_<sha256>``).
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import json
+import os
+import re
+from typing import Any, Dict, List, Optional, Tuple
+
+DELIMITER = '=' * 80 + '\n'
+SCHEMA_ENCODING = 'ros2msg'
+MESSAGE_ENCODING = 'cdr'
+PROFILE = 'ros2'
+
+# Same pattern rosbag2 uses to find field types in a .msg text (start of a line, optional array).
+_MSG_FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
+_PRIMITIVES = frozenset((
+    'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',
+    'uint32', 'int64', 'uint64', 'string'))
+_NAME = r'[a-zA-Z][a-zA-Z0-9_]*'
+_TWO = re.compile(rf'^({_NAME})/({_NAME})$')
+_THREE = re.compile(rf'^({_NAME})/({_NAME})/({_NAME})$')
+
+# rmw's "infinite" duration as rosbag2 serialises it.
+INFINITE_SEC = 9223372036
+INFINITE_NSEC = 854775807
+
+
+class SchemaError(LookupError):
+    """A type's definition cannot be found in the ament index."""
+
+
+def split_type_name(type_name: str) -> Tuple[str, str, str]:
+    """``'pkg/msg/Type'`` or ``'pkg/Type'`` -> (pkg, 'msg', 'Type')."""
+    m = _THREE.match(type_name)
+    if m:
+        return m.group(1), m.group(2), m.group(3)
+    m = _TWO.match(type_name)
+    if m:
+        return m.group(1), 'msg', m.group(2)
+    raise SchemaError(f'invalid ROS type name {type_name!r} (expected pkg/msg/Type)')
+
+
+def _share_dir(pkg: str) -> str:
+    from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
+    try:
+        return get_package_share_directory(pkg)
+    except PackageNotFoundError as exc:
+        prefix = os.environ.get('AMENT_PREFIX_PATH', '')
+        raise SchemaError(f'package {pkg!r} is not in the ament index '
+                          f'(AMENT_PREFIX_PATH={prefix})') from exc
+
+
+@functools.lru_cache(maxsize=None)
+def msg_file_text(type_name: str) -> str:
+    """Text of the installed ``share/<pkg>/<ns>/<Type>.msg``, read as bytes -> utf-8."""
+    pkg, ns, name = split_type_name(type_name)
+    path = os.path.join(_share_dir(pkg), ns, name + '.msg')
+    try:
+        with open(path, 'rb') as f:
+            return f.read().decode('utf-8')
+    except OSError as exc:
+        raise SchemaError(f'no .msg definition for {type_name} at {path}') from exc
+
+
+def msg_dependencies(text: str, package: str) -> List[str]:
+    """Sorted, unique non-primitive field types of a .msg text ('pkg/Type' form, as rosbag2)."""
+    deps = set()
+    for m in _MSG_FIELD_TYPE.finditer(text):
+        t = m.group(1)
+        if t in _PRIMITIVES:
+            continue
+        deps.add(t if '/' in t else f'{package}/{t}')
+    return sorted(deps)
+
+
+@functools.lru_cache(maxsize=None)
+def message_definition(type_name: str) -> str:
+    """Full ``ros2msg`` schema text of ``type_name`` in rosbag2's concatenation order."""
+    seen = set()
+
+    def append(name: str, depth: int) -> str:
+        if depth <= 0:
+            raise SchemaError(f'recursion too deep resolving {type_name}')
+        text = msg_file_text(name)
+        pkg = split_type_name(name)[0]
+        out = text
+        for dep in msg_dependencies(text, pkg):
+            if dep not in seen:
+                seen.add(dep)
+                out += '\n' + DELIMITER + 'MSG: ' + dep + '\n' + append(dep, depth - 1)
+        return out
+
+    return append(type_name, 50)
+
+
+def split_definition(text: str) -> List[Tuple[str, str]]:
+    """Inverse of :func:`message_definition`: [(type or '' for the root, text), ...]."""
+    parts = text.split('\n' + DELIMITER)
+    out = [('', parts[0])]
+    for part in parts[1:]:
+        head, _, body = part.partition('\n')
+        if not head.startswith('MSG: '):
+            raise SchemaError(f'malformed schema section header {head!r}')
+        out.append((head[5:], body))
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def type_hash(type_name: str) -> str:
+    """``RIHS01_...`` hash from the installed type description JSON ('' if not installed)."""
+    pkg, ns, name = split_type_name(type_name)
+    try:
+        path = os.path.join(_share_dir(pkg), ns, name + '.json')
+        with open(path, 'r', encoding='utf-8') as f:
+            desc = json.load(f)
+    except (SchemaError, OSError, ValueError):
+        return ''
+    full = f'{pkg}/{ns}/{name}'
+    for entry in desc.get('type_hashes', ()):
+        if entry.get('type_name') == full:
+            return str(entry.get('hash_string', ''))
+    return ''
+
+
+@functools.lru_cache(maxsize=None)
+def import_type(type_name: str) -> Any:
+    """The generated Python class of ``pkg/msg/Type`` (works for any installed interface)."""
+    pkg, ns, name = split_type_name(type_name)
+    try:
+        module = importlib.import_module(f'{pkg}.{ns}')
+        return getattr(module, name)
+    except (ImportError, AttributeError) as exc:
+        raise SchemaError(f'message type {type_name} is not installed: {exc}') from exc
+
+
+def normalize_type_name(name: str) -> str:
+    """'pkg/Type' -> 'pkg/msg/Type' (schema names written by ROS 1 style tools)."""
+    pkg, ns, t = split_type_name(name)
+    return f'{pkg}/{ns}/{t}'
+
+
+# --- QoS <-> rosbag2 offered_qos_profiles YAML ------------------------------------------------
+
+def _duration_ns(d: Any) -> int:
+    if d is None:
+        return 0
+    ns = getattr(d, 'nanoseconds', None)
+    if ns is None:
+        ns = int(d)
+    return int(ns)
+
+
+def _duration_yaml(ns: int, indent: str) -> str:
+    if ns >= INFINITE_SEC * 10**9 + INFINITE_NSEC:
+        sec, nsec = INFINITE_SEC, INFINITE_NSEC
+    else:
+        sec, nsec = divmod(ns, 10**9)
+    return f'\n{indent}  sec: {sec}\n{indent}  nsec: {nsec}'
+
+
+def _policy_name(value: Any, names: Dict[int, str]) -> str:
+    return names.get(int(getattr(value, 'value', value)), 'unknown')
+
+
+# rmw_qos_*_policy_to_str names, indexed by the rmw enum values (same in rclpy's IntEnums).
+HISTORY_NAMES = {0: 'system_default', 1: 'keep_last', 2: 'keep_all', 3: 'unknown'}
+RELIABILITY_NAMES = {0: 'system_default', 1: 'reliable', 2: 'best_effort', 3: 'unknown',
+                     4: 'best_available'}
+DURABILITY_NAMES = {0: 'system_default', 1: 'transient_local', 2: 'volatile', 3: 'unknown',
+                    4: 'best_available'}
+LIVELINESS_NAMES = {0: 'system_default', 1: 'automatic', 3: 'manual_by_topic', 4: 'unknown',
+                    5: 'best_available'}
+
+
+def qos_to_yaml(profiles: List[Any]) -> str:
+    """rclpy QoSProfiles -> the YAML string yaml-cpp emits for rosbag2 (version 9 encoding)."""
+    items = []
+    for q in profiles:
+        items.append(
+            f'- history: {_policy_name(q.history, HISTORY_NAMES)}\n'
+            f'  depth: {int(q.depth)}\n'
+            f'  reliability: {_policy_name(q.reliability, RELIABILITY_NAMES)}\n'
+            f'  durability: {_policy_name(q.durability, DURABILITY_NAMES)}\n'
+            f'  deadline:{_duration_yaml(_duration_ns(q.deadline), "  ")}\n'
+            f'  lifespan:{_duration_yaml(_duration_ns(q.lifespan), "  ")}\n'
+            f'  liveliness: {_policy_name(q.liveliness, LIVELINESS_NAMES)}\n'
+            f'  liveliness_lease_duration:'
+            f'{_duration_yaml(_duration_ns(q.liveliness_lease_duration), "  ")}\n'
+            f'  avoid_ros_namespace_conventions: '
+            f'{"true" if q.avoid_ros_namespace_conventions else "false"}')
+    return '\n'.join(items) if items else '[]'
+
+
+def _policy_value(v: Any, names: Dict[int, str]) -> Optional[int]:
+    if isinstance(v, bool):
+        return None
+    if isinstance(v, int):
+        return v
+    inverse = {name: k for k, name in names.items()}
+    return inverse.get(str(v).strip().lower())
+
+
+def qos_from_yaml(text: str) -> List[Any]:
+    """Parse ``offered_qos_profiles`` (string or integer policies, any rosbag2 version)."""
+    import yaml
+    from rclpy.duration import Duration
+    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                           ReliabilityPolicy)
+    if not text or not text.strip():
+        return []
+    data = yaml.safe_load(text)
+    if isinstance(data, dict):
+        data = [data]
+    if not isinstance(data, list):
+        return []
+    out = []
+    for item in data:
+        if not isinstance(item, dict):
+            continue
+        hist = _policy_value(item.get('history', 1), HISTORY_NAMES)
+        depth = int(item.get('depth', 0) or 0)
+        if hist == 2:
+            q = QoSProfile(history=HistoryPolicy.KEEP_ALL)
+        else:
+            # 'unknown'/system_default history with depth 0 is what DDS discovery reports;
+            # rosbag2 play falls back to keep_last(10) there.
+            q = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth if depth > 0 else 10)
+        rel = _policy_value(item.get('reliability', 1), RELIABILITY_NAMES)
+        if rel in (1, 2):
+            q.reliability = ReliabilityPolicy(rel)
+        dur = _policy_value(item.get('durability', 2), DURABILITY_NAMES)
+        if dur in (1, 2):
+            q.durability = DurabilityPolicy(dur)
+        live = _policy_value(item.get('liveliness', 0), LIVELINESS_NAMES)
+        if live in (1, 3):
+            q.liveliness = LivelinessPolicy(live)
+        for key in ('deadline', 'lifespan', 'liveliness_lease_duration'):
+            d = item.get(key)
+            if isinstance(d, dict):
+                sec, nsec = int(d.get('sec', 0)), int(d.get('nsec', 0))
+                if 0 < sec * 10**9 + nsec and sec < INFINITE_SEC:
+                    setattr(q, key, Duration(seconds=sec, nanoseconds=nsec))
+        q.avoid_ros_namespace_conventions = bool(item.get('avoid_ros_namespace_conventions',
+                                                          False))
+        out.append(q)
+    return out
+
+
+def qos_from_tuple(spec: Tuple[str, str, int]) -> Any:
+    """interface.TOPICS QoS tuple (reliability, durability, depth) -> rclpy QoSProfile."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    rel, dur, depth = spec
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=int(depth),
+        reliability=(ReliabilityPolicy.RELIABLE if rel == 'reliable'
+                     else ReliabilityPolicy.BEST_EFFORT),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if dur == 'transient_local'
+                    else DurabilityPolicy.VOLATILE))

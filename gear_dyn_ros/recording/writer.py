@@ -1,0 +1,525 @@
+"""McapRecorder: an in-process sink that writes the node's published CDR bytes to MCAP.
+
+Why a writer of our own instead of ``mcap.writer.Writer``: the recorder must (a) keep the file
+valid when the disk fills up (truncate back to the last complete chunk and try to finish the
+summary there), (b) count in the summary only what reached the file, (c) put schemas and
+channels at top level, flushed at once, so a file cut by SIGKILL is self-describing up to its
+last chunk, and (d) cost little per message at 51.2 kHz.  The record layouts come from the
+MCAP spec; every non-hot record is built with the ``mcap`` package's own record classes.
+
+Layout follows rosbag2's MCAP storage in Jazzy: profile ``ros2``, schema ``pkg/msg/Type`` in
+``ros2msg``, message encoding ``cdr``, channel metadata ``offered_qos_profiles`` and
+``topic_type_hash``; no ``rosbag2`` metadata record (Jazzy would read it as version 8).
+"""
+
+from __future__ import annotations
+
+from array import array
+import datetime
+import os
+import struct
+import threading
+import time
+from typing import Any, Callable, Dict, List, Optional, Sequence
+import zlib
+
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex,
+                          Schema, Statistics, SummaryOffset)
+
+from . import schemas
+
+MAGIC = b'\x89MCAP0\r\n'
+LIBRARY = 'gear_dyn_ros recorder (MCAP, rosbag2 ros2 profile)'
+COMPRESSIONS = ('zstd', 'lz4', 'none')
+PARAMETER_EVENTS = '/parameter_events'
+PARAMETER_EVENT_TYPE = 'rcl_interfaces/msg/ParameterEvent'
+
+_MSG_HEAD = struct.Struct('<BQHIQQ')            # opcode, length, channel, sequence, log, pub
+_CHUNK_HEAD = struct.Struct('<BQQQQI')          # opcode, length, start, end, size, crc
+_INDEX_HEAD = struct.Struct('<BQHI')            # opcode, length, channel, array bytes
+_monotonic = time.monotonic
+
+
+def timestamped_name(prefix: str = 'gear_dyn') -> str:
+    """``gear_dyn_YYYYmmdd_HHMMSS_ffffff.mcap`` in local wall time (sorts by start time)."""
+    return datetime.datetime.now().strftime(f'{prefix}_%Y%m%d_%H%M%S_%f.mcap')
+
+
+def resolve_record_path(path: str) -> str:
+    """A folder (existing, or ending in '/') gets a timestamped file name; '~' is expanded."""
+    path = os.path.expanduser(path)
+    if path.endswith(os.sep) or os.path.isdir(path):
+        return os.path.join(path, timestamped_name())
+    return path
+
+
+class RecorderError(OSError):
+    """The file could not be created or written; the recorder has stopped."""
+
+
+class McapRecorder:
+    """Write-only MCAP file fed by the node's sink calls; thread safe; close() is idempotent.
+
+    ``recorder(topic, type_name, qos, data, stamp_ns)`` appends one message (log and publish
+    time = ``stamp_ns``, the simulation time).  Chunks close when they exceed ``chunk_size``
+    bytes or when their oldest message is ``flush_interval`` s (wall) old; a background thread
+    enforces the interval while no messages arrive and fsyncs what was written.
+    """
+
+    def __init__(self, path: str, compression: str = 'zstd', flush_interval: float = 1.0,
+                 chunk_size: int = 1 << 20, on_error: Optional[Callable[[str], None]] = None,
+                 fsync: bool = True, parameter_node: str = '/gear_dyn',
+                 zstd_level: int = 1) -> None:
+        if compression not in COMPRESSIONS:
+            raise ValueError(f'compression must be one of {COMPRESSIONS}, got {compression!r}')
+        if not flush_interval > 0.0:
+            raise ValueError('flush_interval must be > 0 s')
+        self.path = resolve_record_path(path)
+        self.compression = compression
+        self.flush_interval = float(flush_interval)
+        self.chunk_size = int(chunk_size)
+        self.parameter_node = parameter_node
+        self._on_error = on_error
+        self._fsync = fsync
+        self._lock = threading.Lock()
+        self._compress = _compressor(compression, zstd_level)
+        self._error: Optional[str] = None
+        self._closed = False
+
+        self._schemas: Dict[str, int] = {}          # type name -> schema id
+        self._schema_records: List[Schema] = []
+        self._channels: Dict[str, int] = {}         # topic -> channel id
+        self._channel_records: List[Channel] = []
+        self._state: Dict[str, list] = {}         # topic -> [channel id, seq, index]
+        self._counts: Dict[int, int] = {}           # durable per-channel counts
+        self._chunk_indexes: List[ChunkIndex] = []
+        self._metadata_indexes: List[MetadataIndex] = []
+        self._metadata_count = 0
+        self._durable = 0                           # messages inside complete chunks
+        self._dead = False                          # closed or failed: drop messages
+        self._t_min: Optional[int] = None
+        self._t_max = 0
+        self._new_chunk()
+
+        parent = os.path.dirname(os.path.abspath(self.path))
+        try:
+            os.makedirs(parent, exist_ok=True)
+            self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except OSError as exc:
+            raise RecorderError(exc.errno, f'cannot create recording {self.path}: '
+                                f'{exc.strerror or exc}') from exc
+        self._good = 0                              # end of the last complete record group
+        self._unsynced = False
+        try:
+            rb = RecordBuilder()
+            Header(profile=schemas.PROFILE, library=LIBRARY).write(rb)
+            self._emit(MAGIC + rb.end())
+        except OSError as exc:
+            os.close(self._fd)
+            raise RecorderError(exc.errno, f'cannot write recording {self.path}: {exc}') from exc
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._flusher, name='mcap-flush', daemon=True)
+        self._thread.start()
+
+    # -- state ------------------------------------------------------------------------------
+    @property
+    def error(self) -> Optional[str]:
+        """Why recording stopped early (None while healthy)."""
+        return self._error
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    @property
+    def active(self) -> bool:
+        return not self._closed and self._error is None
+
+    @property
+    def message_count(self) -> int:
+        """Messages accepted so far (some may still sit in the open chunk)."""
+        return self._durable + self._chunk_msgs
+
+    @property
+    def durable_count(self) -> int:
+        """Messages inside complete chunks already handed to the OS."""
+        return self._durable
+
+    @property
+    def bytes_written(self) -> int:
+        return self._good
+
+    # -- schema / channel / metadata ---------------------------------------------------------
+    def add_channel(self, topic: str, type_name: str, qos: Any = None) -> int:
+        """Declare a topic (schema from the installed .msg files); returns the channel id."""
+        with self._lock:
+            cid = self._channels.get(topic)
+            if cid is not None:
+                return cid
+            errors = self._add_channel_locked(topic, type_name, qos)
+        self._report(errors)
+        return self._channels.get(topic, 0)
+
+    def _add_channel_locked(self, topic: str, type_name: str, qos: Any) -> Optional[str]:
+        if not self.active:
+            return None
+        type_name = schemas.normalize_type_name(type_name)
+        rb = RecordBuilder()
+        sid = self._schemas.get(type_name)
+        if sid is None:
+            sid = len(self._schema_records) + 1
+            schema = Schema(id=sid, name=type_name, encoding=schemas.SCHEMA_ENCODING,
+                            data=schemas.message_definition(type_name).encode('utf-8'))
+            schema.write(rb)
+            self._schemas[type_name] = sid
+            self._schema_records.append(schema)
+        cid = len(self._channel_records) + 1
+        profiles = [] if qos is None else (list(qos) if isinstance(qos, (list, tuple))
+                                           else [qos])
+        channel = Channel(id=cid, schema_id=sid, topic=topic,
+                          message_encoding=schemas.MESSAGE_ENCODING,
+                          metadata={'offered_qos_profiles': schemas.qos_to_yaml(profiles),
+                                    'topic_type_hash': schemas.type_hash(type_name)})
+        channel.write(rb)
+        self._channels[topic] = cid
+        self._channel_records.append(channel)
+        self._state[topic] = [cid, 0, array('Q')]
+        self._counts[cid] = 0
+        return self._emit_or_fail(rb.end())
+
+    def add_metadata(self, name: str, data: Dict[str, str]) -> None:
+        """An MCAP metadata record (string -> string), indexed in the summary."""
+        with self._lock:
+            if not self.active:
+                return
+            rb = RecordBuilder()
+            Metadata(name=name, metadata={str(k): str(v) for k, v in data.items()}).write(rb)
+            raw = rb.end()
+            offset = self._good
+            errors = self._emit_or_fail(raw)
+            if errors is None:
+                self._metadata_indexes.append(
+                    MetadataIndex(offset=offset, length=len(raw), name=name))
+                self._metadata_count += 1
+        self._report(errors)
+
+    # -- messages ---------------------------------------------------------------------------
+    def write(self, topic: str, type_name: str, qos: Any, data: bytes, stamp_ns: int) -> None:
+        """Append one already-serialized message (the exact published CDR bytes)."""
+        errors = None
+        with self._lock:
+            if self._dead:
+                return
+            st = self._state.get(topic)
+            if st is None:
+                errors = self._add_channel_locked(topic, type_name, qos)
+                st = self._state.get(topic)
+            if st is not None:
+                stamp = int(stamp_ns)
+                if stamp < 0:
+                    stamp = 0
+                buf = self._buf
+                idx = st[2]
+                idx.append(stamp)
+                idx.append(len(buf))
+                seq = st[1] = st[1] + 1
+                buf += _MSG_HEAD.pack(5, 22 + len(data), st[0], seq & 0xFFFFFFFF, stamp, stamp)
+                buf += data
+                self._chunk_msgs += 1
+                if (len(buf) >= self.chunk_size
+                        or _monotonic() - self._chunk_opened >= self.flush_interval):
+                    errors = self._write_chunk() or errors
+                elif errors is None:
+                    return
+        self._report(errors)
+
+    __call__ = write
+
+    def write_many(self, topic: str, type_name: str, qos: Any, datas: Sequence[bytes],
+                   stamps_ns: Sequence[int]) -> None:
+        """Append many messages of one topic (one lock and lookup for the whole batch)."""
+        errors = None
+        pack = _MSG_HEAD.pack
+        limit = self.chunk_size
+        with self._lock:
+            if self._dead:
+                return
+            st = self._state.get(topic)
+            if st is None:
+                errors = self._add_channel_locked(topic, type_name, qos)
+                st = self._state.get(topic)
+            if st is not None:
+                cid = st[0]
+                buf, idx, n = self._buf, st[2], 0
+                for data, stamp in zip(datas, stamps_ns):
+                    stamp = int(stamp)
+                    if stamp < 0:
+                        stamp = 0
+                    idx.append(stamp)
+                    idx.append(len(buf))
+                    st[1] += 1
+                    buf += pack(5, 22 + len(data), cid, st[1] & 0xFFFFFFFF, stamp, stamp)
+                    buf += data
+                    n += 1
+                    if len(buf) >= limit:
+                        self._chunk_msgs += n
+                        n = 0
+                        errors = self._write_chunk() or errors
+                        if self._dead:
+                            break
+                        buf, idx = self._buf, st[2]
+                self._chunk_msgs += n
+                if (not self._dead and self._chunk_msgs
+                        and _monotonic() - self._chunk_opened >= self.flush_interval):
+                    errors = self._write_chunk() or errors
+        self._report(errors)
+
+    def on_parameters(self, stamp_ns: int, changed: List[Any]) -> None:
+        """Record a /parameter_events message for a live parameter change (built in-process)."""
+        from builtin_interfaces.msg import Time
+        from rcl_interfaces.msg import ParameterEvent
+        from rclpy.qos import qos_profile_parameter_events
+        from rclpy.serialization import serialize_message
+        sec, nsec = divmod(int(stamp_ns), 10**9)
+        msg = ParameterEvent(stamp=Time(sec=sec, nanosec=nsec), node=self.parameter_node,
+                             changed_parameters=[p.to_parameter_msg() for p in changed])
+        self.write(PARAMETER_EVENTS, PARAMETER_EVENT_TYPE, qos_profile_parameter_events,
+                   serialize_message(msg), stamp_ns)
+
+    # -- flushing ---------------------------------------------------------------------------
+    def flush(self, fsync: bool = False) -> None:
+        """Close the open chunk now (and fsync if asked)."""
+        with self._lock:
+            errors = self._write_chunk() if self.active else None
+            if errors is None and fsync and self.active:
+                errors = self._sync()
+        self._report(errors)
+
+    def close(self) -> None:
+        """Write the last chunk, the summary (schemas, channels, statistics, indexes), footer."""
+        with self._lock:
+            if self._closed:
+                return
+            errors = None
+            if self._error is None:
+                errors = self._write_chunk()
+                if errors is None:
+                    errors = self._finish()
+            self._closed = True
+            self._dead = True
+            self._close_file()
+        self._stop.set()
+        if self._thread is not threading.current_thread():
+            self._thread.join(timeout=5.0)
+        self._report(errors)
+
+    def __enter__(self) -> 'McapRecorder':
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    # -- internals --------------------------------------------------------------------------
+    def _new_chunk(self) -> None:
+        self._buf = bytearray()
+        for st in self._state.values():
+            if st[2]:
+                st[2] = array('Q')
+        self._chunk_msgs = 0
+        self._chunk_opened = _monotonic()
+
+    def _flusher(self) -> None:
+        tick = max(0.02, min(0.5, self.flush_interval / 4.0))
+        last_sync = time.monotonic()
+        while not self._stop.wait(tick):
+            errors = None
+            with self._lock:
+                if not self.active:
+                    return
+                if (self._chunk_msgs
+                        and _monotonic() - self._chunk_opened >= self.flush_interval):
+                    errors = self._write_chunk()
+                if (errors is None and self._unsynced
+                        and time.monotonic() - last_sync >= self.flush_interval):
+                    errors = self._sync()
+                    last_sync = time.monotonic()
+            self._report(errors)
+
+    def _write_all(self, raw: bytes) -> None:
+        view = memoryview(raw)
+        while view:
+            n = os.write(self._fd, view)
+            view = view[n:]
+
+    def _emit(self, raw: bytes) -> None:
+        self._write_all(raw)
+        self._good += len(raw)
+        self._unsynced = True
+
+    def _emit_or_fail(self, raw: bytes) -> Optional[str]:
+        try:
+            self._emit(raw)
+        except OSError as exc:
+            return self._fail(exc)
+        return None
+
+    def _sync(self) -> Optional[str]:
+        if not self._fsync:
+            self._unsynced = False
+            return None
+        try:
+            os.fsync(self._fd)
+        except OSError as exc:
+            return self._fail(exc)
+        self._unsynced = False
+        return None
+
+    def _write_chunk(self) -> Optional[str]:
+        if not self._chunk_msgs:
+            return None
+        index = {st[0]: st[2] for st in self._state.values() if st[2]}
+        c_min = min(min(arr[0::2]) for arr in index.values())
+        c_max = max(max(arr[0::2]) for arr in index.values())
+        data = self._buf
+        crc = zlib.crc32(data)
+        packed = self._compress(data) if self._compress else data
+        name = b'' if self.compression == 'none' else self.compression.encode()
+        body_len = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(packed)
+        head = _CHUNK_HEAD.pack(Opcode.CHUNK, body_len, c_min, c_max, len(data),
+                                crc)
+        chunk_start = self._good
+        chunk = b''.join((head, struct.pack('<I', len(name)), name,
+                          struct.pack('<Q', len(packed)), packed))
+        index_start = chunk_start + len(chunk)
+        parts = []
+        offsets = {}
+        pos = index_start
+        for cid in sorted(index):
+            arr = index[cid]
+            raw = _INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 2 + 4 + 8 * len(arr), cid,
+                                   8 * len(arr)) + arr.tobytes()
+            offsets[cid] = pos
+            pos += len(raw)
+            parts.append(raw)
+        indexes = b''.join(parts)
+        errors = self._emit_or_fail(chunk + indexes)
+        if errors is not None:
+            return errors
+        self._chunk_indexes.append(ChunkIndex(
+            message_start_time=c_min, message_end_time=c_max,
+            chunk_start_offset=chunk_start, chunk_length=len(chunk),
+            message_index_offsets=offsets, message_index_length=len(indexes),
+            compression=name.decode(), compressed_size=len(packed),
+            uncompressed_size=len(data)))
+        for cid, arr in index.items():
+            self._counts[cid] += len(arr) // 2
+        self._durable += self._chunk_msgs
+        self._t_min = c_min if self._t_min is None else min(self._t_min, c_min)
+        self._t_max = max(self._t_max, c_max)
+        self._new_chunk()
+        return None
+
+    def _summary_bytes(self, summary_start: int) -> bytes:
+        rb = RecordBuilder()
+        offsets = []
+
+        def group(opcode: int, records: List[Any]) -> None:
+            if not records:
+                return
+            start = rb.count
+            for r in records:
+                r.write(rb)
+            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
+                                         group_length=rb.count - start))
+
+        group(Opcode.SCHEMA, self._schema_records)
+        group(Opcode.CHANNEL, self._channel_records)
+        group(Opcode.STATISTICS, [Statistics(
+            message_count=self._durable, schema_count=len(self._schema_records),
+            channel_count=len(self._channel_records), attachment_count=0,
+            metadata_count=self._metadata_count, chunk_count=len(self._chunk_indexes),
+            message_start_time=self._t_min or 0, message_end_time=self._t_max,
+            channel_message_counts={c: n for c, n in self._counts.items()})])
+        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        group(Opcode.METADATA_INDEX, self._metadata_indexes)
+        offset_start = summary_start + rb.count
+        for o in offsets:
+            o.write(rb)
+        summary = rb.end()
+        crc = zlib.crc32(summary)
+        crc = zlib.crc32(struct.pack('<BQQQ', Opcode.FOOTER, 20, summary_start, offset_start),
+                         crc)
+        fb = RecordBuilder()
+        Footer(summary_start=summary_start, summary_offset_start=offset_start,
+               summary_crc=crc).write(fb)
+        return summary + fb.end() + MAGIC
+
+    def _finish(self) -> Optional[str]:
+        try:
+            rb = RecordBuilder()
+            DataEnd(data_section_crc=0).write(rb)
+            raw = rb.end()
+            self._write_all(raw + self._summary_bytes(self._good + len(raw)))
+            if self._fsync:
+                os.fsync(self._fd)
+        except OSError as exc:
+            return self._fail(exc)
+        return None
+
+    def _fail(self, exc: OSError) -> str:
+        """Stop recording; cut the file back to its last complete chunk and try to finish it."""
+        msg = (f'recording to {self.path} stopped: {exc.strerror or exc} '
+               f'(errno {exc.errno}); {self._durable} messages kept')
+        self._error = msg
+        self._dead = True
+        self._new_chunk()
+        try:
+            os.ftruncate(self._fd, self._good)
+            os.lseek(self._fd, self._good, os.SEEK_SET)
+            finished = self._finish_after_failure()
+        except OSError:
+            finished = False
+        if not finished:
+            msg += '; the file has no summary: run `recover` on it'
+            self._error = msg
+        return msg
+
+    def _finish_after_failure(self) -> bool:
+        try:
+            rb = RecordBuilder()
+            DataEnd(data_section_crc=0).write(rb)
+            raw = rb.end()
+            tail = raw + self._summary_bytes(self._good + len(raw))
+            self._write_all(tail)
+        except OSError:
+            try:
+                os.ftruncate(self._fd, self._good)
+            except OSError:
+                pass
+            return False
+        return True
+
+    def _close_file(self) -> None:
+        try:
+            os.close(self._fd)
+        except OSError:
+            pass
+
+    def _report(self, errors: Optional[str]) -> None:
+        if errors is not None and self._on_error is not None:
+            try:
+                self._on_error(errors)
+            except Exception:  # noqa: B902 - a failing logger must not break the node
+                pass
+
+
+def _compressor(kind: str, zstd_level: int) -> Optional[Callable[[bytes], bytes]]:
+    if kind == 'zstd':
+        import zstandard
+        return zstandard.ZstdCompressor(level=zstd_level).compress
+    if kind == 'lz4':
+        import lz4.frame
+        return lambda data: lz4.frame.compress(data)
+    return None
