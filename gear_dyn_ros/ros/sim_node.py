@@ -1,0 +1,491 @@
+"""The ``gear_dyn`` node: integrates the gear-pair model in real time and streams it.
+
+Layout follows ros2/examples: a Node subclass plus ``main()``.  All work runs in the node's
+single-threaded executor: a timer integrates one chunk of simulation time per
+``Simulator.advance`` call and paces it against the wall clock, so parameter changes (also
+executor callbacks) always land between two chunks, at a step boundary.  Every outgoing
+message is serialised once (numpy CDR, see messages.py) and the same bytes go to the
+publisher and to every registered sink (the in-process recorder).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import math
+import sys
+import time
+from typing import Any, Callable, Dict, List, Optional, Sequence
+
+import numpy as np
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from rclpy.time import Time
+from rcl_interfaces.msg import SetParametersResult
+
+from . import diagnostics, messages, parameters
+from .. import interface
+from ..model import CHANNEL_NAMES, Chunk, GearParams, KIND_NAMES, pinion_torque, Simulator
+from ..params_file import default_params_file
+from ..recording.node_control import RecordingControl
+
+# Wall-time budget of one timer callback, so services and diagnostics stay responsive.
+TICK_BUDGET_S = 0.1
+FAST_TICK_BUDGET_S = 0.05
+# Behind the wall clock by more than this (wall seconds) = give up catching up: re-anchor
+# the pacing (no sample is dropped; simulation time just runs slower) and warn.
+MAX_LAG_WALL_S = 0.5
+WARN_THROTTLE_S = 5.0
+# A set that diverges right after every reset gives many resets per chunk; bound the work.
+MAX_RESETS_PER_CHUNK = 10000
+
+RCLError = _rclpy.RCLError
+
+Sink = Callable[[str, str, QoSProfile, bytes, int], None]
+
+
+def qos_profile(spec) -> QoSProfile:
+    """interface.TOPICS QoS triple -> QoSProfile."""
+    reliability, durability, depth = spec
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=(ReliabilityPolicy.RELIABLE if reliability == 'reliable'
+                     else ReliabilityPolicy.BEST_EFFORT),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if durability == 'transient_local'
+                    else DurabilityPolicy.VOLATILE))
+
+
+def message_class(type_name: str):
+    pkg, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+
+
+def _warm_up() -> None:
+    """Load (or compile, first run after a build) the numba kernel before pacing starts."""
+    Simulator(GearParams(), sample_rate=51200.0).advance(2e-4)
+
+
+class SimNode(Node):
+    """Real-time gear-pair simulation streaming standard ROS 2 messages."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(interface.NODE_NAME, **kwargs)
+        self._sinks: tuple = ()
+        parameters.declare(self)
+        gear = parameters.read_gear_params(self)
+        self._cfg = parameters.read_settings(self)
+        reason = parameters.check_equilibrium(gear, self._cfg.divergence_limit)
+        if reason:
+            raise ValueError(reason)
+        _warm_up()
+        self._sim = Simulator(gear, sample_rate=self._cfg.sample_rate, events=True,
+                              divergence_limit=self._cfg.divergence_limit)
+
+        self._pubs: Dict[str, Any] = {}
+        self._meta: Dict[str, tuple] = {}
+        for key, (topic, type_name, spec) in interface.TOPICS.items():
+            qos = qos_profile(spec)
+            pub = self.create_publisher(message_class(type_name), topic, qos)
+            self._pubs[key] = pub
+            self._meta[key] = (pub.topic_name, type_name, qos)
+
+        frame = interface.FRAME_GEAR_PAIR
+        self._enc_clock = messages.ClockEncoder()
+        self._enc_block = messages.TrajectoryEncoder(frame, interface.JOINT_NAMES)
+        self._enc_state = messages.JointStateEncoder(frame, interface.JOINT_NAMES[0])
+        self._enc_force = messages.WrenchEncoder(frame)
+        self._enc_pinion = messages.ImuEncoder(interface.FRAME_PINION)
+        self._enc_gear = messages.ImuEncoder(interface.FRAME_GEAR)
+        self._enc_point = messages.PointEncoder(frame)
+        self._enc_event = messages.EventEncoder(frame, interface.NODE_NAME, KIND_NAMES,
+                                                CHANNEL_NAMES, interface.EVENT_KEYS)
+
+        self._sample_index = 0          # samples emitted since the output grid (re)started
+        self._last_t = math.nan         # last emitted sample, for event delta interpolation
+        self._last_delta = math.nan
+        self._next_clock = 0            # index k of the next /clock tick k / clock_rate
+        self._holding = False           # reached stop_time
+        self._stalled = False           # the rest state itself diverges: wait for a change
+        self._totals = {'samples_published': 0, 'blocks_published': 0, 'events_published': 0,
+                        'poincare_published': 0, 'divergences': 0, 'lag_resets': 0}
+        self._window = diagnostics.Window()
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._diag_wall = time.monotonic()
+        self._wall0 = time.monotonic()
+        self._sim0 = 0.0
+
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+        self._timer = self.create_timer(self._tick_period(), self._tick, clock=self._steady)
+        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics,
+                                             clock=self._steady)
+        self.get_logger().info(
+            f'streaming at {self._cfg.sample_rate:g} Hz, live {self._cfg.live_rate:g} Hz, '
+            f'real_time_factor {self._cfg.real_time_factor:g}; omega_h '
+            f'{gear.omega_h:g}, f_m {gear.f_m:g} (pinion torque {pinion_torque(gear):.4g} N m)')
+        # record_* parameters and ~/start_recording, ~/stop_recording; closed by destroy_node()
+        self.recording = RecordingControl(self)
+
+    # -- public API for in-process consumers (the recorder) ---------------------------------
+    def add_sink(self, sink: Sink) -> None:
+        """``sink(topic, type_name, qos, data, stamp_ns)`` gets every message's bytes."""
+        self._sinks = self._sinks + (sink,)
+
+    def remove_sink(self, sink: Sink) -> None:
+        self._sinks = tuple(s for s in self._sinks if s is not sink)
+
+    def publisher_qos(self, key: str) -> QoSProfile:
+        return self._meta[key][2]
+
+    def topic_name(self, key: str) -> str:
+        """Absolute name of an interface.TOPICS key, as published."""
+        return self._meta[key][0]
+
+    def parameter_snapshot(self) -> Dict[str, Any]:
+        return parameters.snapshot(self)
+
+    @property
+    def simulator(self) -> Simulator:
+        return self._sim
+
+    # -- emission ----------------------------------------------------------------------------
+    def _emit(self, key: str, data: bytes, stamp_ns: int) -> None:
+        """The one exit of every message: publish the bytes, then the same bytes to sinks."""
+        self._pubs[key].publish(data)
+        if self._sinks:
+            self._to_sinks(key, (data,), (stamp_ns,))
+
+    def _wanted(self, key: str) -> bool:
+        """Anyone to send ``key`` to?  (Skips encoding per-event messages nobody takes.)"""
+        return bool(self._sinks) or self._pubs[key].get_subscription_count() > 0
+
+    def _emit_many(self, key: str, datas: Sequence[bytes], stamps_ns: np.ndarray) -> None:
+        pub = self._pubs[key]
+        if pub.get_subscription_count() > 0:
+            publish = pub.publish
+            for data in datas:
+                publish(data)
+        if self._sinks:
+            self._to_sinks(key, datas, stamps_ns.tolist())
+
+    def _to_sinks(self, key: str, datas: Sequence[bytes], stamps: Sequence[int]) -> None:
+        topic, type_name, qos = self._meta[key]
+        for sink in self._sinks:
+            try:
+                for data, stamp in zip(datas, stamps):
+                    sink(topic, type_name, qos, data, int(stamp))
+            except Exception as exc:  # noqa: BLE001 - a broken sink must not stop streaming
+                self.get_logger().error(f'sink {sink!r} failed on {topic}: {exc!r}; removed')
+                self.remove_sink(sink)
+
+    def _emit_clock_ticks(self, t_end: float) -> None:
+        rate = self._cfg.clock_rate
+        k_end = math.floor(t_end * rate + 1e-9)
+        if k_end < self._next_clock:
+            return
+        ks = np.arange(self._next_clock, k_end + 1, dtype=np.int64)
+        stamps = np.rint(ks * (1e9 / rate)).astype(np.int64)
+        self._emit_many('clock', self._enc_clock.encode(stamps), stamps)
+        self._next_clock = k_end + 1
+
+    def _publish_chunk(self, chunk: Chunk) -> None:
+        """Clock ticks up to the chunk end first, then the chunk's data, topic by topic."""
+        self._emit_clock_ticks(chunk.t_end)
+        s = chunk.samples
+        n = len(s)
+        if n:
+            ns = messages.to_ns(s.t)
+            gf = s.gear_force
+            effort = np.column_stack((s.mesh_force, -gf, gf))
+            data = self._enc_block.encode(
+                int(ns[0]), ns - ns[0], np.column_stack((s.delta, s.disp)),
+                np.column_stack((s.delta_dot, s.vel)), np.column_stack((s.delta_ddot, s.acc)),
+                effort)
+            self._emit('samples', data, int(ns[0]))
+            self._totals['samples_published'] += n
+            self._totals['blocks_published'] += 1
+            self._publish_live(s, ns)
+        p = chunk.poincare
+        if len(p) and self._wanted('poincare'):
+            ns_p = messages.to_ns(p.t)
+            xyz = np.column_stack((p.delta, p.delta_dot, p.mesh_force))
+            self._emit_many('poincare', self._enc_point.encode(ns_p, xyz), ns_p)
+            self._totals['poincare_published'] += len(p)
+        self._publish_events(chunk)
+        if n:
+            self._last_t = float(s.t[-1])
+            self._last_delta = float(s.delta[-1])
+
+    def _publish_live(self, s, ns: np.ndarray) -> None:
+        rate = self._cfg.live_rate
+        n = len(s)
+        start = self._sample_index
+        self._sample_index += n
+        if rate <= 0:
+            return
+        decim = max(1, int(round(self._cfg.sample_rate / rate)))
+        sel = slice((-start) % decim, n, decim)
+        st = ns[sel]
+        if not len(st):
+            return
+        self._emit_many('mesh_state', self._enc_state.encode(
+            st, s.delta[sel], s.delta_dot[sel], s.mesh_force[sel]), st)
+        self._emit_many('mesh_force', self._enc_force.encode(st, s.gear_force[sel]), st)
+        self._emit_many('pinion_accel', self._enc_pinion.encode(st, s.acc[sel, :3]), st)
+        self._emit_many('gear_accel', self._enc_gear.encode(st, s.acc[sel, 3:]), st)
+
+    def _publish_events(self, chunk: Chunk) -> None:
+        ev = chunk.events
+        if not len(ev) or not self._wanted('impacts'):
+            return
+        order = np.argsort(ev.t, kind='stable')
+        t, kind, channel = ev.t[order], ev.kind[order], ev.channel[order]
+        velocity, position = ev.velocity[order], ev.position[order]
+        # Mesh events cross +-b exactly; for bearing events interpolate delta linearly in the
+        # full-rate samples (including the previous chunk's last one).
+        delta = position.copy()
+        bearing = channel != 0
+        if bearing.any():
+            st, sd = chunk.samples.t, chunk.samples.delta
+            if math.isfinite(self._last_t):
+                st = np.concatenate(([self._last_t], st))
+                sd = np.concatenate(([self._last_delta], sd))
+            if len(st):
+                delta[bearing] = np.interp(t[bearing], st, sd)
+        ns = messages.to_ns(t)
+        datas = self._enc_event.encode(ns, kind, channel, {
+            'time': t, 'velocity': velocity, 'position': position, 'delta': delta})
+        self._emit_many('impacts', datas, ns)
+        self._totals['events_published'] += len(datas)
+
+    # -- the work loop ------------------------------------------------------------------------
+    def _tick_period(self) -> float:
+        rtf = self._cfg.real_time_factor
+        if rtf <= 0:
+            return 0.001
+        return min(max(self._cfg.chunk_duration / rtf, 0.001), 0.1)
+
+    def _rebase(self) -> None:
+        """Anchor the pacing at now: sim time t maps to wall time now + (t - t_now) / rtf."""
+        self._wall0 = time.monotonic()
+        self._sim0 = self._sim.t
+
+    def _chunk_length(self) -> Optional[float]:
+        length = self._cfg.chunk_duration
+        stop = self._cfg.stop_time
+        if stop > 0:
+            left = stop - self._sim.t
+            if left <= 1e-12:
+                return None
+            length = min(length, left)
+        return length
+
+    def _tick(self) -> None:
+        if self._cfg.paused or self._stalled:
+            self._rebase()
+            return
+        rtf = self._cfg.real_time_factor
+        start = time.monotonic()
+        deadline = start + (TICK_BUDGET_S if rtf > 0 else FAST_TICK_BUDGET_S)
+        due = math.inf
+        while True:
+            length = self._chunk_length()
+            if length is None:
+                if not self._holding:
+                    self._holding = True
+                    self.get_logger().info(f'holding at stop_time {self._cfg.stop_time:g} s')
+                self._rebase()
+                return
+            self._holding = False
+            if rtf > 0:
+                due = self._sim0 + (time.monotonic() - self._wall0) * rtf
+                if self._sim.t >= due:
+                    break
+            self._advance(length)
+            if self._stalled or time.monotonic() >= deadline or not self.context.ok():
+                break
+        if rtf > 0 and math.isfinite(due):
+            lag = (due - self._sim.t) / rtf
+            if lag > self._cfg.chunk_duration / rtf:
+                self._window.behind += 1
+            if lag > MAX_LAG_WALL_S:
+                self._totals['lag_resets'] += 1
+                self._window.lag_resets += 1
+                self._rebase()
+                achieved = self._achieved_factor()
+                self.get_logger().warn(
+                    f'cannot keep up: achieved real-time factor {achieved:.3g} of '
+                    f'{rtf:g} requested; simulation time runs slower (no samples dropped)',
+                    throttle_duration_sec=WARN_THROTTLE_S)
+
+    def _achieved_factor(self) -> float:
+        wall = time.monotonic() - self._diag_wall
+        return self._window.sim_seconds / wall if wall > 0 else 0.0
+
+    def _advance(self, length: float) -> None:
+        """One chunk: normally one ``Simulator.advance``; a divergence resets and goes on."""
+        chunk = self._sim.advance(length)
+        if chunk.diverged:
+            parts = [chunk]
+            target = chunk.t_start + length
+            while chunk.diverged and not self._on_divergence(chunk):
+                left = target - self._sim.t
+                if left <= 1e-12 or len(parts) >= MAX_RESETS_PER_CHUNK:
+                    break
+                chunk = self._sim.advance(left)
+                parts.append(chunk)
+            chunk = merge_chunks(parts)
+        self._window.add(chunk)
+        self._publish_chunk(chunk)
+
+    def _on_divergence(self, chunk: Chunk) -> bool:
+        """Report, reset to static equilibrium; True if no progress is possible at all."""
+        self._totals['divergences'] += 1
+        self._window.divergences += 1
+        stalled = chunk.steps == 0
+        if stalled:
+            # Diverges in the first step from the rest state: wait for a parameter change.
+            self._stalled = True
+            self._window.stalls += 1
+        self.get_logger().error(
+            f'numerical divergence at t = {self._sim.t:.6f} s (|state| beyond '
+            f'{self._cfg.divergence_limit:g} b_c or not finite); state reset to static '
+            f'equilibrium; parameters: {self._sim.params.to_dict()}',
+            throttle_duration_sec=WARN_THROTTLE_S)
+        self._sim.reset()
+        return stalled
+
+    # -- parameters ---------------------------------------------------------------------------
+    def _on_set_parameters(self, params: List[Parameter]) -> SetParametersResult:
+        reason, _, _ = parameters.validate(params, self._sim.params, self._cfg)
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, params: List[Parameter]) -> None:
+        reason, gear, cfg = parameters.validate(params, self._sim.params, self._cfg)
+        if reason:      # cannot happen: validated a moment ago on the same state
+            self.get_logger().error(f'parameter change not applied: {reason}')
+            return
+        gear_p, node_p, _ = parameters.split_changes(params)
+        old = self._cfg
+        if gear_p:
+            changes = {k: getattr(gear, k) for k in gear_p}
+            self._sim.set_params(**changes)
+        self._cfg = cfg
+        if cfg.sample_rate != old.sample_rate:
+            self._sim.set_sample_rate(cfg.sample_rate)
+            self._sample_index = 0
+        if cfg.clock_rate != old.clock_rate:
+            self._next_clock = math.floor(self._sim.t * cfg.clock_rate + 1e-9) + 1
+        if (cfg.real_time_factor != old.real_time_factor
+                or cfg.chunk_duration != old.chunk_duration):
+            self._timer.timer_period_ns = int(self._tick_period() * 1e9)
+            self._timer.reset()
+        if node_p or gear_p:
+            self._stalled = False
+            self._rebase()
+        if gear_p or node_p:
+            self.get_logger().info('parameters set: ' + ', '.join(
+                f'{p.name}={p.value}' for p in params))
+        stamp_ns = int(messages.to_ns(np.array([self._sim.t]))[0])
+        for sink in self._sinks:
+            hook = getattr(sink, 'on_parameters', None)
+            if hook is None:
+                continue
+            try:
+                hook(stamp_ns, list(params))
+            except Exception as exc:  # noqa: BLE001 - same policy as for messages
+                self.get_logger().error(f'sink {sink!r} failed on parameters: {exc!r}; removed')
+                self.remove_sink(sink)
+
+    # -- diagnostics --------------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        gear = self._sim.params
+        d = self._sim.derived
+        info = {
+            'sim_time_s': self._sim.t,
+            'omega_h': gear.omega_h,
+            'mesh_frequency_hz': d.mesh_frequency_hz,
+            'f_m': gear.f_m,
+            'static_mesh_load_n': gear.f_m * d.force_unit_mesh,
+            'pinion_torque_nm': pinion_torque(gear),
+            'lambda_e': gear.lambda_e,
+            'epsilon': gear.epsilon,
+            'zeta': gear.zeta,
+            'divergence_limit_b_c': self._cfg.divergence_limit,
+        }
+        totals = dict(self._totals)
+        totals['sample_rate_hz'] = self._cfg.sample_rate
+        totals['live_rate_hz'] = self._cfg.live_rate
+        stamp_ns = int(messages.to_ns(np.array([self._sim.t]))[0])
+        msg = diagnostics.build(
+            Time(nanoseconds=stamp_ns).to_msg(), self._window, now - self._diag_wall,
+            self._cfg.real_time_factor, self._cfg.paused, self._holding or self._stalled,
+            totals, info, d.b_c, interface.NODE_NAME)
+        self._emit('diagnostics', serialize_message(msg), stamp_ns)
+        self._window = diagnostics.Window()
+        self._diag_wall = now
+
+
+def _cat(items: list):
+    """Concatenate Samples or Events dataclasses field by field."""
+    first = items[0]
+    if len(items) == 1:
+        return first
+    return type(first)(**{f.name: np.concatenate([getattr(x, f.name) for x in items])
+                          for f in dataclasses.fields(first)})
+
+
+def merge_chunks(parts: List[Chunk]) -> Chunk:
+    """The pieces of one chunk split by divergence resets, as one chunk (one block)."""
+    if len(parts) == 1:
+        return parts[0]
+    return Chunk(samples=_cat([c.samples for c in parts]),
+                 poincare=_cat([c.poincare for c in parts]),
+                 events=_cat([c.events for c in parts]),
+                 t_start=parts[0].t_start, t_end=parts[-1].t_end,
+                 steps=sum(c.steps for c in parts), diverged=True)
+
+
+def with_default_params_file(argv: List[str]) -> List[str]:
+    """Put the installed config/gear_params.yaml first, so later files and -p override it."""
+    path = default_params_file()
+    try:
+        open(path, 'rb').close()
+    except OSError:
+        return list(argv)
+    return [argv[0], '--ros-args', '--params-file', path, '--'] + list(argv[1:])
+
+
+def main(args: Optional[List[str]] = None) -> None:
+    argv = with_default_params_file(sys.argv if args is None else args)
+    rclpy.init(args=argv)
+    node = None
+    try:
+        node = SimNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RCLError:
+        if rclpy.ok():      # a publish racing the SIGINT/SIGTERM shutdown is not an error
+            raise
+    except (ValueError, ParameterException) as exc:
+        print(f'gear_dyn: bad parameters: {exc}', file=sys.stderr)
+        sys.exit(2)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,215 @@
+"""Shared test harness: the installed ``sim`` executable as a process, a test rclpy node.
+
+The test node subscribes to every topic of interface.TOPICS with ``raw=True`` (bytes kept
+as they arrive, deserialised later with rclpy), and talks to the node through the real
+rcl_interfaces SetParameters / GetParameters services.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import time
+from typing import Any, Callable, Dict, List, Optional
+
+from gear_dyn_ros import interface
+from gear_dyn_ros.model import GearParams, PARAM_NAMES
+from gear_dyn_ros.ros.sim_node import message_class
+import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+ROOT = Path(__file__).resolve().parents[2]
+PREFIX = Path(os.environ.get('GEAR_DYN_ROS_PREFIX', ROOT / 'install' / 'gear_dyn_ros'))
+SIM_EXE = PREFIX / 'lib' / 'gear_dyn_ros' / 'sim'
+NODE = '/' + interface.NODE_NAME
+# First start after a build compiles the numba kernel: be generous, this is not a timing.
+START_TIMEOUT = 180.0
+
+
+class SimProcess:
+    """The node as a child process, output to a log file the tests can read."""
+
+    def __init__(self, args: List[str], log_path: Path) -> None:
+        self.log_path = log_path
+        self._log = open(log_path, 'wb')
+        self.proc = subprocess.Popen([str(SIM_EXE), '--ros-args'] + args,
+                                     stdout=self._log, stderr=subprocess.STDOUT)
+
+    def log(self) -> str:
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text(errors='replace')
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 30.0) -> Optional[int]:
+        """Send ``sig``; return the exit code (None if it had to be killed)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+                self._log.close()
+                return None
+        self._log.close()
+        return self.proc.returncode
+
+
+class Harness:
+    """A test node with raw subscriptions to every topic and parameter service clients."""
+
+    def __init__(self, name: str = 'gear_dyn_test', keys=None, depth: int = 0) -> None:
+        self.node = rclpy.create_node(name)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.received: Dict[str, List[bytes]] = {k: [] for k in interface.TOPICS}
+        self.arrival: Dict[str, List[float]] = {k: [] for k in interface.TOPICS}
+        self._decoded: Dict[str, List[Any]] = {}
+        self._subs = []
+        for key, (topic, type_name, spec) in interface.TOPICS.items():
+            if keys is not None and key not in keys:
+                continue
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST if depth else HistoryPolicy.KEEP_ALL,
+                depth=depth or 1,
+                reliability=(ReliabilityPolicy.RELIABLE if spec[0] == 'reliable'
+                             else ReliabilityPolicy.BEST_EFFORT))
+            self._subs.append(self.node.create_subscription(
+                message_class(type_name), interface.resolve(topic), self._callback(key), qos,
+                raw=True))
+        self.set_client = self.node.create_client(SetParameters, NODE + '/set_parameters')
+        self.get_client = self.node.create_client(GetParameters, NODE + '/get_parameters')
+
+    def _callback(self, key: str) -> Callable[[bytes], None]:
+        def cb(data: bytes) -> None:
+            self.received[key].append(data)
+            self.arrival[key].append(time.monotonic())
+        return cb
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.05)
+        return predicate()
+
+    def spin_for(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+    def wait_ready(self, timeout: float = START_TIMEOUT) -> None:
+        """Node up (services), and our subscriptions matched to its publishers."""
+        assert self.set_client.wait_for_service(timeout_sec=timeout), 'node never came up'
+        assert self.get_client.wait_for_service(timeout_sec=30.0)
+        topics = [interface.resolve(t) for t, _, _ in interface.TOPICS.values()]  # all up
+        ok = self.spin_until(lambda: all(self.node.count_publishers(t) >= 1 for t in topics),
+                             30.0)
+        assert ok, 'node publishers not discovered'
+        self.spin_for(1.0)      # let the reverse match (node's writers -> our readers) settle
+
+    def messages(self, key: str, start: int = 0) -> List[Any]:
+        """Received messages deserialised by rclpy (each one once, then cached)."""
+        cls = message_class(interface.TOPICS[key][1])
+        done = self._decoded.setdefault(key, [])
+        raw = self.received[key]
+        done.extend(deserialize_message(b, cls) for b in raw[len(done):])
+        return done[start:]
+
+    def call(self, client, request, timeout: float = 30.0):
+        future = client.call_async(request)
+        assert self.spin_until(future.done, timeout), 'service call timed out'
+        return future.result()
+
+    def set(self, **values: Any) -> List[Any]:
+        """SetParameters with one entry per value; returns the SetParametersResult list."""
+        req = SetParameters.Request()
+        for name, value in values.items():
+            if isinstance(value, ParameterMsg):
+                req.parameters.append(value)
+            else:
+                req.parameters.append(Parameter(name, value=value).to_parameter_msg())
+        return self.call(self.set_client, req).results
+
+    def set_ok(self, **values: Any) -> None:
+        results = self.set(**values)
+        assert all(r.successful for r in results), [r.reason for r in results]
+
+    def get(self, names: List[str]) -> Dict[str, Any]:
+        req = GetParameters.Request(names=list(names))
+        res = self.call(self.get_client, req)
+        return {n: Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
+                for n, v in zip(names, res.values)}
+
+    def gear_params(self) -> GearParams:
+        """The node's model parameters, read back through GetParameters."""
+        values = self.get(list(PARAM_NAMES))
+        kw = {}
+        for name, value in values.items():
+            if value is None:
+                value = []
+            if not isinstance(value, (str, bool, int, float)):
+                value = [float(v) for v in value]
+            kw[name] = value
+        return GearParams().with_changes(**kw)
+
+    def destroy(self) -> None:
+        self.executor.remove_node(self.node)
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def raw_param(name: str, type_: int, **fields: Any) -> ParameterMsg:
+    """A Parameter message of any (possibly wrong) type, for rejection tests."""
+    from rcl_interfaces.msg import ParameterValue
+    return ParameterMsg(name=name, value=ParameterValue(type=type_, **fields))
+
+
+def wait_exit(proc: SimProcess, sig: int) -> float:
+    t0 = time.monotonic()
+    code = proc.stop(sig)
+    assert code == 0, f'exit code {code}\n{proc.log()[-3000:]}'
+    return time.monotonic() - t0
+
+
+def subscribe_all(seconds: float) -> Dict[str, int]:
+    """Be 'a subscriber on every topic' for ``seconds``; message counts per topic.
+
+    The DDS readers (C++ threads) receive everything; Python only takes what is left in the
+    10-deep queues at the end, so this listener costs the machine little CPU.
+    """
+    rclpy.init()
+    h = Harness('gear_dyn_listener', depth=10)
+    time.sleep(seconds)
+    h.spin_for(0.5)
+    counts = {k: len(v) for k, v in h.received.items()}
+    h.destroy()
+    rclpy.shutdown()
+    return counts
+
+
+def start_listener(seconds: float) -> subprocess.Popen:
+    """subscribe_all in a separate process (prints the counts as JSON on stdout)."""
+    import sys
+    return subprocess.Popen([sys.executable, __file__, str(seconds)], stdout=subprocess.PIPE,
+                            text=True)
+
+
+if __name__ == '__main__':
+    import json
+    import sys
+    print(json.dumps(subscribe_all(float(sys.argv[1]))))
+
+
+__all__ = ['Harness', 'SimProcess', 'SIM_EXE', 'raw_param', 'stamp_ns', 'wait_exit',
+           'signal']

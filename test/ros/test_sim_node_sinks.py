@@ -1,0 +1,129 @@
+"""The in-process API the recorder uses: sinks get the published bytes, parameters hook.
+
+A real SimNode in this process (real rclpy, real DDS): a raw subscription on the same
+topics checks that a sink receives exactly the bytes that went over DDS.
+"""
+
+from gear_dyn_ros import interface
+from gear_dyn_ros.model import PARAM_NAMES
+from gear_dyn_ros.ros import parameters as node_parameters
+from gear_dyn_ros.ros.sim_node import message_class, SimNode
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+
+class RecordingSink:
+    def __init__(self) -> None:
+        self.messages = []
+        self.parameter_calls = []
+
+    def __call__(self, topic, type_name, qos, data, stamp_ns):
+        self.messages.append((topic, type_name, qos, data, stamp_ns))
+
+    def on_parameters(self, stamp_ns, changed):
+        self.parameter_calls.append((stamp_ns, changed))
+
+
+class BrokenSink:
+    calls = 0
+
+    def __call__(self, *args):
+        BrokenSink.calls += 1
+        raise RuntimeError('disk full')
+
+
+@pytest.fixture(scope='module')
+def setup():
+    rclpy.init()
+    node = SimNode(parameter_overrides=[Parameter('real_time_factor', value=0.0),
+                                        Parameter('paused', value=True)])
+    listener = rclpy.create_node('gear_dyn_sink_test')
+    got = {'samples': [], 'impacts': []}
+    for key in got:
+        topic, type_name, _ = interface.TOPICS[key]
+        listener.create_subscription(
+            message_class(type_name), interface.resolve(topic),
+            lambda data, key=key: got[key].append(data),
+            QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE), raw=True)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    ex.add_node(listener)
+    yield node, listener, ex, got
+    ex.shutdown()
+    listener.destroy_node()
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def spin_until(ex, predicate, timeout=60.0):
+    import time
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and not predicate():
+        ex.spin_once(timeout_sec=0.05)
+    return predicate()
+
+
+def test_sinks_get_the_published_bytes_and_parameter_changes(setup):
+    node, listener, ex, got = setup
+    sink, broken = RecordingSink(), BrokenSink()
+    node.add_sink(broken)
+    node.add_sink(sink)
+    spin_until(ex, lambda: listener.count_publishers('/gear_dyn/samples') > 0)
+    spin_until(ex, lambda: False, 1.0)
+    result = node.set_parameters([Parameter('stop_time', value=0.05),
+                                  Parameter('paused', value=False)])
+    assert all(r.successful for r in result)
+    sample_topic = node.topic_name('samples')
+    assert sample_topic == '/gear_dyn/samples'
+    ok = spin_until(ex, lambda: len(got['samples']) >= 5
+                    and len(got['samples']) == sum(m[0] == sample_topic for m in sink.messages))
+    assert ok
+    spin_until(ex, lambda: False, 0.5)
+    # The broken sink was called once, then dropped; streaming went on.
+    assert BrokenSink.calls == 1
+    by_topic = {}
+    for topic, type_name, qos, data, stamp in sink.messages:
+        by_topic.setdefault(topic, []).append((type_name, qos, data, stamp))
+    blocks = by_topic[sample_topic]
+    assert [b[2] for b in blocks] == got['samples']         # the very bytes sent over DDS
+    assert all(b[0] == 'trajectory_msgs/msg/JointTrajectory' for b in blocks)
+    assert blocks[0][1].reliability == ReliabilityPolicy.RELIABLE and blocks[0][1].depth == 200
+    assert node.publisher_qos('samples') == blocks[0][1]
+    for type_name, _, data, stamp in blocks:
+        msg = deserialize_message(data, message_class(type_name))
+        assert stamp == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+    impacts = [b[2] for b in by_topic[node.topic_name('impacts')]]
+    assert impacts and impacts == got['impacts']
+    assert node.topic_name('clock') in by_topic
+    # Parameter hook: called after a successful change, with the sim time and the change.
+    n_calls = len(sink.parameter_calls)
+    assert node.set_parameters([Parameter('omega_h', value=1.2)])[0].successful
+    stamp, changed = sink.parameter_calls[-1]
+    assert len(sink.parameter_calls) == n_calls + 1
+    assert [(p.name, p.value) for p in changed] == [('omega_h', 1.2)]
+    assert stamp == round(node.simulator.t * 1e9)
+    assert not node.set_parameters([Parameter('omega_h', value=-3.0)])[0].successful
+    assert len(sink.parameter_calls) == n_calls + 1          # not for a rejected change
+    assert node.simulator.params.omega_h == 1.2
+    node.remove_sink(sink)
+    n = len(sink.messages)
+    node.set_parameters([Parameter('stop_time', value=0.08)])
+    spin_until(ex, lambda: False, 1.0)
+    assert len(sink.messages) == n
+
+
+def test_parameter_snapshot_has_every_parameter(setup):
+    node = setup[0]
+    snap = node.parameter_snapshot()
+    for name in list(PARAM_NAMES) + list(node_parameters.NODE_PARAM_NAMES):
+        assert name in snap, name
+    assert snap['bearing_damping_ratios'] == []
+    assert snap['bearing_stiffness'] == list(node.simulator.params.bearing_stiffness)
+    assert snap['omega_h'] == node.simulator.params.omega_h
+    assert snap['real_time_factor'] == 0.0
+    assert 'use_sim_time' in snap

@@ -1,0 +1,468 @@
+"""The installed ``sim`` node over real DDS: streams, parameters, events, faults.
+
+One node process for the whole module, started from install/.../lib/gear_dyn_ros/sim with
+real_time_factor 0 and ``paused``; the tests drive it segment by segment with the
+``stop_time`` parameter (the node integrates up to it, then holds), and a reference
+``Simulator`` in this process is advanced in lockstep with the same parameter changes.
+Because the model is chunk-independent, every block, Poincare point and event the node
+streams must equal the reference exactly.  The tests run in file order and share state.
+
+Pacing: at real_time_factor 0 the node emits ~60 000 event/Poincare messages per second,
+more than a Python subscriber drains; the reader's history limit and the writer's
+KEEP_LAST history (interface.TOPICS) then lose messages.  Segments that check events
+therefore run at PACED_RTF; one segment checks the blocks at real_time_factor 0.
+"""
+
+import math
+import os
+import signal
+
+from gear_dyn_ros import interface
+from gear_dyn_ros.model import CHANNEL_NAMES, KIND_NAMES, Simulator, static_equilibrium
+from gear_dyn_ros.model.params import GearParams
+from gear_dyn_ros.params_file import default_params_file, load_gear_params
+from gear_dyn_ros.ros import parameters as node_parameters
+import numpy as np
+import pytest
+from rcl_interfaces.msg import ParameterType
+import rclpy
+from sim_harness import Harness, raw_param, SIM_EXE, SimProcess, stamp_ns, wait_exit
+
+SAMPLE_RATE = 51200.0
+LIVE_RATE = 200.0               # set with -p: every 256th sample
+CLOCK_RATE = 100.0
+FILE_DAMPING = 0.06             # set through our own --params-file
+PACED_RTF = 0.4
+
+
+class Reference:
+    """A direct Simulator run with the node's parameters, advanced like the node."""
+
+    def __init__(self, params: GearParams) -> None:
+        self.sim = Simulator(params, sample_rate=SAMPLE_RATE)
+        self.samples = []
+        self.poincare = []
+        self.events = []
+        self.divergences = 0
+
+    def advance_to(self, stop: float) -> None:
+        while stop - self.sim.t > 1e-12:
+            chunk = self.sim.advance(stop - self.sim.t)
+            self.samples.append(chunk.samples)
+            self.poincare.append(chunk.poincare)
+            self.events.append(chunk.events)
+            if chunk.diverged:
+                self.divergences += 1
+                self.sim.reset()
+
+    def cat(self, which: str, attr: str) -> np.ndarray:
+        parts = [getattr(c, attr) for c in getattr(self, which)]
+        return np.concatenate(parts) if parts else np.empty(0)
+
+
+class Run:
+    """The node process, the test node, the reference, and what was received so far."""
+
+    def __init__(self, tmp_path_factory) -> None:
+        tmp = tmp_path_factory.mktemp('sim_streams')
+        params_file = tmp / 'override.yaml'
+        params_file.write_text(
+            f'gear_dyn:\n  ros__parameters:\n    bearing_damping_ratio: {FILE_DAMPING}\n')
+        self.proc = SimProcess(
+            ['--params-file', str(params_file), '-p', 'real_time_factor:=0.0',
+             '-p', 'paused:=true', '-p', f'live_rate:={LIVE_RATE}'], tmp / 'sim.log')
+        self.h = Harness()
+        self.h.wait_ready()
+        self.params = self.h.gear_params()
+        self.ref = Reference(self.params)
+        self.t = 0.0
+        self.block_cache = []
+
+    def run_to(self, stop: float, rtf: float = PACED_RTF, **changes) -> None:
+        """Apply ``changes`` (held), then integrate to ``stop`` on both sides and collect."""
+        if changes:
+            self.h.set_ok(**changes)
+            self.ref.sim.set_params(**{k: v for k, v in changes.items()
+                                       if k in GearParams.__dataclass_fields__})
+        self.h.set_ok(real_time_factor=rtf)
+        self.h.set_ok(stop_time=stop, paused=False)
+        self.ref.advance_to(stop)
+        self.t = stop
+        n_expected = sum(len(s) for s in self.ref.samples)
+        got = self.h.spin_until(lambda: self.n_samples() >= n_expected, 120.0)
+        assert got, (self.n_samples(), n_expected, self.proc.log()[-2000:])
+        # The chunk's Poincare points and events follow its block: let them arrive.
+        self.settle()
+
+    def settle(self) -> None:
+        counts = None
+        while True:
+            now = {k: len(v) for k, v in self.h.received.items() if k != 'diagnostics'}
+            if now == counts:
+                return
+            counts = now
+            self.h.spin_for(0.5)
+
+    def n_samples(self) -> int:
+        return sum(_n_points(b) for b in self.h.received['samples'])
+
+
+def _n_points(data: bytes) -> int:
+    # The point count sits right after the joint names; decoding it from our fixed prefix
+    # would use our own encoder, so count through rclpy only at the end.  Here: cheap
+    # estimate from the size (every point has the same size, see messages.py).
+    return (len(data) - 128 - 4) // 264
+
+
+@pytest.fixture(scope='module')
+def run(tmp_path_factory):
+    rclpy.init()
+    r = Run(tmp_path_factory)
+    yield r
+    r.h.destroy()
+    try:
+        wait_exit(r.proc, signal.SIGINT)
+    finally:
+        rclpy.shutdown()
+
+
+def blocks(run: Run):
+    """All received blocks as arrays (t_ns, positions, velocities, accelerations, effort,
+    block stamps), converted once per message (rclpy-deserialised)."""
+    cache = run.block_cache
+    for msg in run.h.messages('samples', len(cache)):
+        assert msg.header.frame_id == interface.FRAME_GEAR_PAIR
+        assert tuple(msg.joint_names) == interface.JOINT_NAMES
+        s0 = stamp_ns(msg.header.stamp)
+        pts = msg.points
+        cache.append((
+            s0, np.array([s0 + q.time_from_start.sec * 10**9 + q.time_from_start.nanosec
+                          for q in pts], dtype=np.int64),
+            np.array([q.positions for q in pts]), np.array([q.velocities for q in pts]),
+            np.array([q.accelerations for q in pts]), np.array([q.effort for q in pts])))
+    return tuple(np.concatenate([c[i] for c in cache]) for i in range(1, 6)) + (
+        np.array([c[0] for c in cache], dtype=np.int64),)
+
+
+def expected_blocks(ref: Reference):
+    t = ref.cat('samples', 't')
+    pos = np.column_stack((ref.cat('samples', 'delta'), ref.cat('samples', 'disp')))
+    vel = np.column_stack((ref.cat('samples', 'delta_dot'), ref.cat('samples', 'vel')))
+    acc = np.column_stack((ref.cat('samples', 'delta_ddot'), ref.cat('samples', 'acc')))
+    gf = ref.cat('samples', 'gear_force')
+    eff = np.column_stack((ref.cat('samples', 'mesh_force'), -gf, gf))
+    return np.rint(t * 1e9).astype(np.int64), pos, vel, acc, eff
+
+
+def assert_blocks_equal_reference(run: Run) -> None:
+    t, p, v, a, e, stamps = blocks(run)
+    te, pe, ve, ae, ee = expected_blocks(run.ref)
+    assert len(t) == len(te), (len(t), len(te))
+    assert np.all(np.diff(stamps) > 0), 'block stamps must strictly increase'
+    assert np.all(np.diff(t) > 0), 'sample times must strictly increase'
+    np.testing.assert_array_equal(t, te)            # gap-free, on the absolute grid
+    for got, want in ((p, pe), (v, ve), (a, ae), (e, ee)):
+        np.testing.assert_array_equal(got, want)
+
+
+def test_installed_executable_exists():
+    assert SIM_EXE.is_file() and os.access(SIM_EXE, os.X_OK), SIM_EXE
+
+
+def test_parameters_from_default_file_params_file_and_cli(run):
+    values = run.h.get(['pinion_mass', 'mesh_stiffness', 'bearing_damping_ratio', 'live_rate',
+                        'real_time_factor', 'paused', 'sample_rate', 'force_sign'])
+    shipped = load_gear_params(default_params_file())
+    assert values['pinion_mass'] == shipped.pinion_mass
+    assert values['mesh_stiffness'] == shipped.mesh_stiffness
+    assert values['force_sign'] == shipped.force_sign
+    assert values['bearing_damping_ratio'] == FILE_DAMPING      # our --params-file wins
+    assert values['live_rate'] == LIVE_RATE                     # -p wins
+    assert values['real_time_factor'] == 0.0
+    assert values['sample_rate'] == SAMPLE_RATE
+    assert run.params == shipped.with_changes(bearing_damping_ratio=FILE_DAMPING)
+
+
+def test_streams_equal_direct_simulation(run):
+    run.run_to(0.2)
+    assert_blocks_equal_reference(run)
+    # Units and magnitudes: delta in metres around the static deflection (~4e-5 m), mesh
+    # force in newtons around the static load, accelerations in m/s^2.
+    t, p, v, a, e, _ = blocks(run)
+    d = run.ref.sim.derived
+    rest = static_equilibrium(run.params)[6] * d.b_c
+    steady = p[len(p) // 2:, 0]
+    assert 0.5 * rest < steady.mean() < 1.5 * rest
+    f_static = run.params.f_m * d.force_unit_mesh / d.a[5]
+    assert 0.5 * f_static < e[len(e) // 2:, 0].mean() < 1.5 * f_static
+    assert 1e-3 < np.abs(v[:, 0]).max() < 10.0           # m/s
+    assert 1e1 < np.abs(a[:, 0]).max() < 1e7             # m/s^2
+
+
+def test_live_streams_are_decimated_full_rate_samples(run):
+    t, p, v, a, e, _ = blocks(run)
+    index = {int(ns): i for i, ns in enumerate(t)}
+    decim = int(round(SAMPLE_RATE / LIVE_RATE))
+    states = run.h.messages('mesh_state')
+    assert len(states) >= 0.5 * len(t) / decim, 'best-effort live stream mostly lost'
+    for msg in states:
+        i = index[stamp_ns(msg.header.stamp)]
+        assert i % decim == 0
+        assert list(msg.name) == ['mesh']
+        assert (msg.position[0], msg.velocity[0], msg.effort[0]) == (p[i, 0], v[i, 0], e[i, 0])
+    for msg in run.h.messages('mesh_force'):
+        i = index[stamp_ns(msg.header.stamp)]
+        assert msg.header.frame_id == interface.FRAME_GEAR_PAIR
+        f = msg.wrench.force
+        assert (f.x, f.y, f.z) == tuple(e[i, 4:7])
+        assert (msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z) == (0, 0, 0)
+    for key, cols, frame in (('pinion_accel', slice(1, 4), interface.FRAME_PINION),
+                             ('gear_accel', slice(4, 7), interface.FRAME_GEAR)):
+        msgs = run.h.messages(key)
+        assert msgs
+        for msg in msgs:
+            i = index[stamp_ns(msg.header.stamp)]
+            la = msg.linear_acceleration
+            assert msg.header.frame_id == frame
+            assert (la.x, la.y, la.z) == tuple(a[i, cols])
+            assert msg.orientation_covariance[0] == -1.0
+            assert msg.angular_velocity_covariance[0] == -1.0
+
+
+def test_clock_consistent_with_stamps(run):
+    clocks = np.array([stamp_ns(m.clock) for m in run.h.messages('clock')], dtype=np.int64)
+    assert np.all(np.diff(clocks) > 0)
+    k = np.arange(len(clocks))
+    np.testing.assert_array_equal(clocks, np.rint(k * 1e9 / CLOCK_RATE).astype(np.int64))
+    t, *_ = blocks(run)
+    # /clock ticks cover the streamed time: the last tick is the last 10 ms mark reached.
+    assert clocks[-1] <= t[-1] + 1e9 / SAMPLE_RATE
+    assert clocks[-1] > t[-1] - 1e9 / CLOCK_RATE
+    for key in ('poincare', 'impacts', 'mesh_state'):
+        stamps = np.array([stamp_ns(m.header.stamp) for m in run.h.messages(key)])
+        assert np.all(np.diff(stamps) > 0), key
+        assert stamps[-1] <= clocks[-1] + 1e9 / CLOCK_RATE
+
+
+def _poincare(run: Run, start: int = 0):
+    msgs = run.h.messages('poincare', start)
+    t = np.array([stamp_ns(m.header.stamp) for m in msgs], dtype=np.int64)
+    xyz = np.array([(m.point.x, m.point.y, m.point.z) for m in msgs])
+    return t, xyz
+
+
+def _assert_poincare_equal(run: Run, t_from: float = 0.0, t_to: float = math.inf) -> None:
+    t, xyz = _poincare(run)
+    keep = (t >= round(t_from * 1e9)) & (t < t_to * 1e9)
+    te = np.rint(run.ref.cat('poincare', 't') * 1e9).astype(np.int64)
+    keep_e = (te >= round(t_from * 1e9)) & (te < t_to * 1e9)
+    np.testing.assert_array_equal(t[keep], te[keep_e])
+    np.testing.assert_array_equal(xyz[keep, 0], run.ref.cat('poincare', 'delta')[keep_e])
+    np.testing.assert_array_equal(xyz[keep, 1], run.ref.cat('poincare', 'delta_dot')[keep_e])
+    np.testing.assert_array_equal(xyz[keep, 2], run.ref.cat('poincare', 'mesh_force')[keep_e])
+
+
+def test_poincare_and_events_equal_direct_simulation(run):
+    _assert_poincare_equal(run)
+    _assert_events_equal(run)
+
+
+def _events(run: Run):
+    out = []
+    for msg in run.h.messages('impacts'):
+        assert msg.header.frame_id == interface.FRAME_GEAR_PAIR
+        (st,) = msg.status
+        kv = {x.key: x.value for x in st.values}
+        assert tuple(kv) == interface.EVENT_KEYS
+        assert st.name == f'{interface.NODE_NAME}/{kv["channel"]}'
+        assert st.message == kv['kind']
+        out.append((stamp_ns(msg.header.stamp), kv['kind'], kv['channel'], float(kv['time']),
+                    float(kv['velocity']), float(kv['position']), float(kv['delta'])))
+    return out
+
+
+def _assert_events_equal(run: Run, t_from: float = 0.0, t_to: float = math.inf) -> None:
+    """Events streamed with t_from <= t < t_to equal the reference's, one by one."""
+    got = [g for g in _events(run) if t_from <= g[3] < t_to]
+    ev = [e for e in run.ref.events if len(e)]
+    t = np.concatenate([e.t for e in ev])
+    inside = (t >= t_from) & (t < t_to)
+    order = np.flatnonzero(inside)[np.argsort(t[inside], kind='stable')]
+    kind = np.concatenate([e.kind for e in ev])[order]
+    channel = np.concatenate([e.channel for e in ev])[order]
+    vel = np.concatenate([e.velocity for e in ev])[order]
+    pos = np.concatenate([e.position for e in ev])[order]
+    t = t[order]
+    assert len(got) == len(t)
+    for i, g in enumerate(got):
+        assert g[0] == round(t[i] * 1e9)
+        assert g[1] == KIND_NAMES[int(kind[i])] and g[2] == CHANNEL_NAMES[int(channel[i])]
+        assert (g[3], g[4], g[5]) == (t[i], vel[i], pos[i])
+        if channel[i] == 0:
+            assert g[6] == pos[i]
+
+
+def test_omega_h_and_load_change_the_stream_as_the_model_predicts(run):
+    n_p = len(run.h.received['poincare'])
+    t0 = run.t
+    run.run_to(t0 + 0.15, omega_h=1.3, f_m=0.15)
+    assert_blocks_equal_reference(run)          # exactly the model with the change applied
+    t, xyz = _poincare(run, n_p)
+    w_n = run.ref.sim.derived.omega_n
+    period = 2 * math.pi / (1.3 * w_n)
+    np.testing.assert_allclose(np.diff(t) * 1e-9, period, rtol=0, atol=2e-9)
+    # Heavier load: the mean mesh force over whole periods follows f_m.
+    _, _, _, _, e, _ = blocks(run)
+    late = e[-int(0.05 * SAMPLE_RATE):, 0]
+    d = run.ref.sim.derived
+    f_static = 0.15 * d.force_unit_mesh / d.a[5]
+    assert abs(late.mean() - f_static) < 0.1 * f_static
+    # The change took effect at a step boundary, without a jump: no sample-to-sample step
+    # near the change bigger than the largest elsewhere.
+    tt, p, *_ = blocks(run)
+    i = int(np.searchsorted(tt, round(t0 * 1e9)))
+    jump = np.abs(np.diff(p[i - 3:i + 3, 0])).max()
+    assert jump <= 2 * np.abs(np.diff(p[i - 300:i - 3, 0])).max()
+    run.run_to(run.t + 0.05, omega_h=1.0, f_m=0.1)
+    assert_blocks_equal_reference(run)
+    _assert_poincare_equal(run, t0)
+    _assert_events_equal(run, t0)
+
+
+def test_as_fast_as_possible_blocks_are_lossless(run):
+    t0 = run.t
+    run.run_to(t0 + 0.5, rtf=0.0)
+    assert_blocks_equal_reference(run)
+    assert len(run.h.received['impacts']) > 0
+
+
+BAD = [
+    ('omega_h', 'fast', 'type'),
+    ('omega_h', 50.0, 'range'),
+    ('omega_h', -1.0, 'range'),
+    ('omega_h', float('nan'), None),
+    ('omega_h', float('inf'), None),
+    ('f_m', float('-inf'), None),
+    ('lambda_e', 200.0, 'range'),
+    ('epsilon', 1.0, '< 1'),
+    ('steps_per_period', 2.5, 'type'),
+    ('steps_per_period', 4, None),
+    ('half_backlash', -1e-6, None),
+    ('bearing_half_clearance', [1e-5, 1e-5, 1e-5], '6'),
+    ('bearing_half_clearance', [1e-5] * 5 + [float('nan')], 'finite'),
+    ('bearing_damping_ratios', [0.1] * 5, '6'),
+    ('mesh_stiffness', 2.0e9, 'read-only'),
+    ('force_sign', 'printed', 'read-only'),
+    ('divergence_limit', 5e3, 'read-only'),
+    ('live_rate', 1.0e5, 'sample_rate'),
+    ('real_time_factor', -1.0, 'range'),
+    ('sample_rate', 0.0, 'range'),
+    ('half_backlash', 5e-3, 'equilibrium'),
+    ('paused', 'no', 'type'),
+]
+
+
+def test_bad_values_rejected_and_stream_continues(run):
+    t_start = run.t
+    # Keep streaming while the bad values arrive.
+    run.h.set_ok(real_time_factor=PACED_RTF, stop_time=t_start + 0.4, paused=False)
+    before = run.h.get([name for name, _, _ in BAD])
+    for name, value, hint in BAD:
+        (result,) = run.h.set(**{name: value})
+        assert not result.successful, (name, value)
+        assert result.reason, (name, value)
+        if hint:
+            assert hint.lower() in result.reason.lower(), (name, value, result.reason)
+    (result,) = run.h.set(omega_h=raw_param('omega_h', ParameterType.PARAMETER_NOT_SET))
+    assert not result.successful
+    assert run.h.get([name for name, _, _ in BAD]) == before       # nothing changed
+    run.ref.advance_to(t_start + 0.4)
+    run.t = t_start + 0.4
+    n_expected = sum(len(s) for s in run.ref.samples)
+    assert run.h.spin_until(lambda: run.n_samples() >= n_expected, 120.0)
+    run.settle()
+    assert_blocks_equal_reference(run)              # no gap, simulation untouched
+    _assert_events_equal(run, t_start)
+
+
+def _segment_events(run: Run, t_from: float):
+    return [e for e in _events(run) if e[3] >= t_from]
+
+
+PAPER_CASES = [  # (omega_h, lambda_e, impacts expected)
+    (1.4, 0.3, True),
+    (1.8, 0.3, True),
+    (1.8, 0.05, False),
+    (1.4, 0.05, None),      # grazes contact loss: report what the model gives
+]
+
+
+def test_impacts_at_the_papers_light_and_heavy_load(run, capsys):
+    t0 = run.t
+    report = []
+    for omega_h, lam, impacts in PAPER_CASES:
+        settle_from = run.t
+        run.run_to(run.t + 0.1, omega_h=omega_h, f_m=0.1, lambda_e=lam)
+        measured = run.t
+        run.run_to(run.t + 0.1)
+        events = _segment_events(run, measured)
+        kinds = {}
+        for e in events:
+            kinds[e[1]] = kinds.get(e[1], 0) + 1
+        report.append((omega_h, lam, kinds))
+        assert settle_from < measured
+        if impacts is True:
+            assert kinds.get('drive_impact', 0) > 0, (omega_h, lam, kinds)
+            assert all(e[4] > 0 for e in events if e[1] == 'drive_impact')
+        elif impacts is False:
+            assert not kinds, (omega_h, lam, kinds)
+    _assert_events_equal(run, t0)
+    _assert_poincare_equal(run, t0)
+    assert_blocks_equal_reference(run)
+    with capsys.disabled():
+        for omega_h, lam, kinds in report:
+            print(f'\n  events in 0.1 s at omega_h={omega_h} f_m=0.1 lambda={lam}: {kinds}')
+    run.run_to(run.t + 0.02, omega_h=1.0, lambda_e=0.3)
+
+
+def _diagnostic_levels(run: Run, start: int):
+    out = []
+    for msg in run.h.messages('diagnostics', start):
+        out.append({st.name: (ord(st.level) if isinstance(st.level, bytes) else st.level,
+                              st.message, {kv.key: kv.value for kv in st.values})
+                    for st in msg.status})
+    return out
+
+
+def test_divergence_is_reported_reset_and_streaming_continues(run):
+    n_diag = len(run.h.received['diagnostics'])
+    diverging = dict(zeta=0.0, bearing_damping_ratio=0.0, epsilon=0.95, omega_h=2.0,
+                     lambda_e=10.0)
+    # (The diverging state crosses every clearance: ~10^5 events per second, more than a
+    # Python subscriber drains, so events are compared only after the recovery.)
+    run.run_to(run.t + 0.2, rtf=0.5, **diverging)
+    assert run.ref.divergences > 0, 'the chosen parameter set must diverge'
+    t0 = run.t
+    run.run_to(run.t + 0.1, zeta=0.08, bearing_damping_ratio=FILE_DAMPING, epsilon=0.2,
+               omega_h=1.0, lambda_e=0.3)
+    assert_blocks_equal_reference(run)      # gap-free, and reset exactly like the model's
+    _assert_events_equal(run, t0)
+    _, p, v, a, e, _ = blocks(run)
+    assert np.isfinite(p).all() and np.isfinite(v).all() and np.isfinite(a).all()
+    limit = node_parameters.NodeSettings().divergence_limit * run.params.characteristic_length
+    assert np.abs(p).max() <= 1.5 * limit
+    run.h.spin_until(lambda: any(
+        d[f'{interface.NODE_NAME}: dynamics'][0] == 2 for d in _diagnostic_levels(run, n_diag)),
+        5.0)
+    levels = _diagnostic_levels(run, n_diag)
+    dyn = [d[f'{interface.NODE_NAME}: dynamics'] for d in levels]
+    assert any(lvl == 2 and 'divergence' in message for lvl, message, _ in dyn), dyn
+    log = run.proc.log()
+    assert 'numerical divergence' in log and "'epsilon': 0.95" in log, log[-2000:]
+    # Back to the paper's parameters: healthy again.
+    run.h.set_ok(real_time_factor=1.0, stop_time=run.t + 2.5)
+    n_diag = len(run.h.received['diagnostics'])
+    run.h.spin_until(lambda: len(run.h.received['diagnostics']) >= n_diag + 2, 10.0)
+    last = _diagnostic_levels(run, n_diag)[-1][f'{interface.NODE_NAME}: dynamics']
+    assert last[0] == 0, last
+    assert last[2]['regime'] == 'single-sided impact'
