@@ -42,9 +42,12 @@ BACK_RELEASE = 3            # D rises through -b: back-side contact ends
 BEARING_CONTACT = 4         # |X| grows through its clearance (channels 1..6 = x1..z2)
 BEARING_RELEASE = 5         # |X| shrinks back into its clearance
 
-# LLVM flags that speed the arithmetic up but keep NaN/inf semantics (divergence detection
-# relies on NaN comparing false).
-FASTMATH = {'contract', 'reassoc', 'nsz', 'arcp'}
+# No fast-math: with 'contract'/'reassoc' LLVM may fuse or reorder operations differently
+# depending on how a function is inlined, and a process that compiled the kernel afresh then
+# differed in the last bit from one that loaded it from the cache.  Strict IEEE arithmetic keeps
+# every process bit-identical (the node's stream equals a direct Simulator run exactly) for a
+# cost of about 6 % in speed.
+FASTMATH = False
 
 # Index of the kink-splitting flag in the packed parameter vector (derived.P_SPLIT).
 P_SPLIT = 35
