@@ -50,21 +50,31 @@ def parse_override(text: str) -> Dict[str, Any]:
     return {name.strip(): yaml.safe_load(value)}
 
 
-def to_gear_params(values: Dict[str, Any]) -> GearParams:
-    """Pick the model's fields out of a parameter dict; ints become floats where floats live."""
-    defaults = GearParams()
+def to_gear_params(values: Dict[str, Any], base: Optional[GearParams] = None) -> GearParams:
+    """Pick the model's fields out of a parameter dict (a params file, a recording's metadata).
+
+    Entries that are not model fields (node settings such as sample_rate) are ignored; numbers
+    are coerced to the field's type, so a YAML or JSON ``2`` is accepted where a float lives.
+    """
+    base = base or GearParams()
     kwargs: Dict[str, Any] = {}
     for name in PARAM_NAMES:
         if name not in values:
             continue
         value = values[name]
-        template = getattr(defaults, name)
-        if isinstance(template, float) and isinstance(value, int) and not isinstance(value, bool):
+        template = getattr(base, name)
+        if isinstance(template, bool):
+            value = bool(value)
+        elif isinstance(template, float) and isinstance(value, (int, float)) \
+                and not isinstance(value, bool):
             value = float(value)
-        if isinstance(template, list):
+        elif isinstance(template, list):
             value = [float(v) for v in value]
+        elif isinstance(template, int) and isinstance(value, (int, float)) \
+                and not isinstance(value, bool):
+            value = int(value)
         kwargs[name] = value
-    return defaults.with_changes(**kwargs)
+    return base.with_changes(**kwargs)
 
 
 def load_gear_params(path: Optional[str] = None, overrides: Iterable[str] = (),

@@ -30,6 +30,7 @@ import numpy as np
 from ..model import CHANNEL_NAMES, KIND_NAMES, Simulator
 from ..model.derived import derive
 from ..model.params import GearParams, PARAM_NAMES
+from ..params_file import to_gear_params
 from . import poincare as pc
 from .lyapunov import gear_exponent
 from .sweep import SETTLING_RATIO
@@ -121,28 +122,6 @@ def simulate_arrays(params: GearParams, duration: float, sample_rate: Optional[f
         mesh_force=cat(lambda c: c.samples.mesh_force), source='simulator', sample_rate=fs)
 
 
-def params_from_dict(values: Dict[str, Any], base: Optional[GearParams] = None) -> GearParams:
-    """GearParams from a recorded parameter dict (node-only entries such as sample_rate are
-    ignored; ints become floats where the model holds floats)."""
-    base = base or GearParams()
-    kw: Dict[str, Any] = {}
-    for name in PARAM_NAMES:
-        if name not in values:
-            continue
-        value = values[name]
-        template = getattr(base, name)
-        if isinstance(template, bool):
-            value = bool(value)
-        elif isinstance(template, float) and isinstance(value, (int, float)):
-            value = float(value)
-        elif isinstance(template, list):
-            value = [float(x) for x in value]
-        elif isinstance(template, int) and not isinstance(template, bool):
-            value = int(value)
-        kw[name] = value
-    return base.with_changes(**kw)
-
-
 def recording_segments(path: str, split_on: Sequence[str] = ()) -> List[RunArrays]:
     """Read an MCAP run and cut it at every change of a model parameter (or sample_rate)."""
     from ..recording.reader import RunReader     # late: the analysis works without it
@@ -166,7 +145,7 @@ def recording_segments(path: str, split_on: Sequence[str] = ()) -> List[RunArray
         values.update(change)
         t1 = bounds[k + 1][0] if k + 1 < len(bounds) else math.inf
         seg = RunArrays(
-            params=params_from_dict(values), t=np.asarray(s.t, float),
+            params=to_gear_params(values), t=np.asarray(s.t, float),
             delta=np.asarray(s.delta, float), delta_dot=np.asarray(s.delta_dot, float),
             positions=np.asarray(s.positions, float), velocities=np.asarray(s.velocities, float),
             poincare_t=np.asarray(p.t, float), poincare_delta=np.asarray(p.delta, float),

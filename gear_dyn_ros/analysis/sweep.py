@@ -82,10 +82,19 @@ def _lyap_stats(logs, n_logs, out):
 
 
 @nb.njit(cache=True)
-def _run_segment(order, pos_lo, pos_hi, store_from, p_table, h_table, eq_table, y, dy, trig,
-                 tau, n_trans, n_rec, spp, want_lyap, d0, limit, out_d, out_v, out_n,
+def _run_segment(order, pos_lo, pos_hi, store_from, p_table, h_table, eq_table, y_io, dy_io,
+                 trig_io, tau_io, n_trans, n_rec, spp, want_lyap, d0, limit, out_d, out_v, out_n,
                  out_status, out_lyap, out_state):
-    """Points order[pos_lo:pos_hi] of one continuation segment; stores from store_from on."""
+    """Points order[pos_lo:pos_hi] of one continuation segment; stores from store_from on.
+
+    The carried state (rows of the caller's per-segment tables) is worked on in local copies:
+    the kernel writes it every step, and rows of neighbouring segments share cache lines, so
+    in-place work made two threads slower than one (false sharing).
+    """
+    y = y_io.copy()
+    dy = dy_io.copy()
+    trig = trig_io.copy()
+    tau = tau_io.copy()
     cap = out_d.shape[1]
     pbuf = np.empty((n_rec // spp + 4, stepper.ROW))
     sbuf = np.empty((1, stepper.ROW))
@@ -150,6 +159,10 @@ def _run_segment(order, pos_lo, pos_hi, store_from, p_table, h_table, eq_table, 
                 out_state[i, k] = y[k]
         if status != stepper.OK:
             _restart(y, trig, tau, eq_table[i], True)
+    y_io[:] = y
+    dy_io[:] = dy
+    trig_io[:] = trig
+    tau_io[:] = tau
 
 
 @nb.njit(cache=True)
