@@ -71,8 +71,9 @@ def numpy_rk4_sections(p: GearParams, steps: int, periods: int) -> np.ndarray:
 def steps_per_second(p: GearParams, seconds: float) -> float:
     sim = Simulator(p, sample_rate=0.0, events=True)
     sim.advance(1e-3)                        # compile / load the cache outside the timing
-    wall, chunk = timed(lambda: sim.advance(seconds))
-    return chunk.steps / wall
+    cpu = time.process_time()                # CPU time: robust to other load on the machine
+    chunk = sim.advance(seconds)
+    return chunk.steps / (time.process_time() - cpu)
 
 
 def main(argv: Optional[list] = None) -> int:
@@ -85,7 +86,7 @@ def main(argv: Optional[list] = None) -> int:
     print(f'# bench_model  periods={periods}  target max|dD| <= {TARGET:g}')
 
     rate = steps_per_second(p, 0.5 if args.quick else 2.0)
-    print(f'kernel RK4 steps/s (full model, events on, one core): {rate:.3e}')
+    print(f'kernel RK4 steps/s (full model, events on, one core, CPU time): {rate:.3e}')
 
     ref = kernel_sections(p, 16384, periods)
     rows = []

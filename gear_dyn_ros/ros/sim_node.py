@@ -179,6 +179,10 @@ class SimNode(Node):
         topic, type_name, qos = self._meta[key]
         for sink in self._sinks:
             try:
+                many = getattr(sink, 'write_many', None)    # optional batch form of a sink
+                if many is not None:
+                    many(topic, type_name, qos, datas, stamps)
+                    continue
                 for data, stamp in zip(datas, stamps):
                     sink(topic, type_name, qos, data, int(stamp))
             except Exception as exc:  # noqa: BLE001 - a broken sink must not stop streaming
