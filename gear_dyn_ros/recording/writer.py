@@ -208,32 +208,7 @@ class McapRecorder:
     # -- messages ---------------------------------------------------------------------------
     def write(self, topic: str, type_name: str, qos: Any, data: bytes, stamp_ns: int) -> None:
         """Append one already-serialized message (the exact published CDR bytes)."""
-        errors = None
-        with self._lock:
-            if self._dead:
-                return
-            st = self._state.get(topic)
-            if st is None:
-                errors = self._add_channel_locked(topic, type_name, qos)
-                st = self._state.get(topic)
-            if st is not None:
-                stamp = int(stamp_ns)
-                if stamp < 0:
-                    stamp = 0
-                buf = self._buf
-                idx = st[2]
-                idx.append(stamp)
-                idx.append(len(buf))
-                seq = st[1] = st[1] + 1
-                buf += _MSG_HEAD.pack(5, 22 + len(data), st[0], seq & 0xFFFFFFFF, stamp, stamp)
-                buf += data
-                self._chunk_msgs += 1
-                if (len(buf) >= self.chunk_size
-                        or _monotonic() - self._chunk_opened >= self.flush_interval):
-                    errors = self._write_chunk() or errors
-                elif errors is None:
-                    return
-        self._report(errors)
+        self.write_many(topic, type_name, qos, (data,), (stamp_ns,))
 
     __call__ = write
 

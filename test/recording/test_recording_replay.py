@@ -13,7 +13,6 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
@@ -52,14 +51,6 @@ def _messages():
             out.append(('/gear_dyn/samples', 'trajectory_msgs/msg/JointTrajectory',
                         QoSProfile(depth=200), j, t))
     return out
-
-
-@pytest.fixture(scope='module')
-def context():
-    ctx = Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.shutdown(context=ctx)
 
 
 @pytest.fixture(scope='module')
