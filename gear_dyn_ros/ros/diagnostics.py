@@ -138,3 +138,11 @@ def build(stamp, window: Window, wall_seconds: float, requested_rtf: float, paus
     msg = DiagnosticArray(status=[timing, dyn])
     msg.header.stamp = stamp
     return msg
+
+
+def extra_status(name: str, hardware_id: str, level: int, message: str,
+                 values: Dict[str, str]) -> DiagnosticStatus:
+    """A status contributed by another part of the node (e.g. the recorder): level 0/1/2."""
+    return DiagnosticStatus(name=f'{hardware_id}: {name}', hardware_id=hardware_id,
+                            level=(OK, WARN, ERROR)[min(max(int(level), 0), 2)],
+                            message=message, values=[_kv(k, v) for k, v in values.items()])

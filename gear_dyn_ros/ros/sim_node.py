@@ -435,6 +435,10 @@ class SimNode(Node):
             Time(nanoseconds=stamp_ns).to_msg(), self._window, now - self._diag_wall,
             self._cfg.real_time_factor, self._cfg.paused, self._holding or self._stalled,
             totals, info, d.b_c, interface.NODE_NAME)
+        recording = getattr(self, 'recording', None)
+        if recording is not None:      # disk full, unwritable path: ERROR here and in the log
+            msg.status.append(diagnostics.extra_status('recording', interface.NODE_NAME,
+                                                       *recording.status()))
         self._emit('diagnostics', serialize_message(msg), stamp_ns)
         self._window = diagnostics.Window()
         self._diag_wall = now
