@@ -132,6 +132,12 @@ class FixedEncoder:
         batch['sec'], batch['nanosec'] = split_stamp(stamp_ns)
         return batch
 
+    def encode_vector(self, stamp_ns: np.ndarray, name: str, values: np.ndarray) -> List[bytes]:
+        """Messages whose only varying parts are the stamp and the float64 vector ``name``."""
+        batch = self.stamped(stamp_ns)
+        batch[name] = values
+        return self.split(batch)
+
 
 # -- rosgraph_msgs/Clock -----------------------------------------------------------------
 class ClockEncoder(FixedEncoder):
@@ -175,9 +181,7 @@ class WrenchEncoder(FixedEncoder):
         super().__init__(layout)
 
     def encode(self, stamp_ns, force: np.ndarray) -> List[bytes]:
-        batch = self.stamped(stamp_ns)
-        batch['force'] = force
-        return self.split(batch)
+        return self.encode_vector(stamp_ns, 'force', force)
 
 
 # -- sensor_msgs/Imu ---------------------------------------------------------------------
@@ -197,9 +201,7 @@ class ImuEncoder(FixedEncoder):
         super().__init__(layout)
 
     def encode(self, stamp_ns, acc: np.ndarray) -> List[bytes]:
-        batch = self.stamped(stamp_ns)
-        batch['linear_acceleration'] = acc
-        return self.split(batch)
+        return self.encode_vector(stamp_ns, 'linear_acceleration', acc)
 
 
 # -- geometry_msgs/PointStamped ----------------------------------------------------------
@@ -211,9 +213,7 @@ class PointEncoder(FixedEncoder):
         super().__init__(layout)
 
     def encode(self, stamp_ns, xyz: np.ndarray) -> List[bytes]:
-        batch = self.stamped(stamp_ns)
-        batch['point'] = xyz
-        return self.split(batch)
+        return self.encode_vector(stamp_ns, 'point', xyz)
 
 
 # -- trajectory_msgs/JointTrajectory -----------------------------------------------------
@@ -306,22 +306,27 @@ class EventEncoder:
         if enc is None:
             layout = Layout()
             layout.header(self.frame_id)
-            layout.u32(1)                              # one status
-            layout.u8(0)                               # level OK: an event, not a fault
-            layout.string(self.status_name(channel))
-            layout.string(self.kind_names[kind])       # message = kind name
-            layout.string(self.hardware_id)
-            layout.u32(len(self.keys))
-            for k in self.keys:
-                layout.string(k)
-                if k == 'kind':
-                    layout.string(self.kind_names[kind])
-                elif k == 'channel':
-                    layout.string(self.channel_names[channel])
-                else:
-                    layout.fixed_string(NUMBER_WIDTH, k)
+            self._status(layout, kind, channel,
+                         lambda lay, k: lay.fixed_string(NUMBER_WIDTH, k))
             enc = self._cache[key] = FixedEncoder(layout)
         return enc
+
+    def _status(self, layout: Layout, kind: int, channel: int, number) -> None:
+        """The one DiagnosticStatus after the header; ``number(layout, key)`` writes a value."""
+        layout.u32(1)                              # one status
+        layout.u8(0)                               # level OK: an event, not a fault
+        layout.string(self.status_name(channel))
+        layout.string(self.kind_names[kind])       # message = kind name
+        layout.string(self.hardware_id)
+        layout.u32(len(self.keys))
+        for k in self.keys:
+            layout.string(k)
+            if k == 'kind':
+                layout.string(self.kind_names[kind])
+            elif k == 'channel':
+                layout.string(self.channel_names[channel])
+            else:
+                number(layout, k)
 
     @staticmethod
     def format_number(value: float) -> bytes:
@@ -334,20 +339,7 @@ class EventEncoder:
         layout.i32(stamp_ns // NS)
         layout.u32(stamp_ns % NS)
         layout.string(self.frame_id)
-        layout.u32(1)
-        layout.u8(0)
-        layout.string(self.status_name(channel))
-        layout.string(self.kind_names[kind])
-        layout.string(self.hardware_id)
-        layout.u32(len(self.keys))
-        for k in self.keys:
-            layout.string(k)
-            if k == 'kind':
-                layout.string(self.kind_names[kind])
-            elif k == 'channel':
-                layout.string(self.channel_names[channel])
-            else:
-                layout.string(text[k].decode('ascii'))
+        self._status(layout, kind, channel, lambda lay, k: lay.string(text[k].decode('ascii')))
         return ENCAPSULATION + bytes(layout.buf)
 
     def encode(self, stamp_ns: np.ndarray, kind: np.ndarray, channel: np.ndarray,
