@@ -240,7 +240,7 @@ def rhs_trig(y, q, cos_phi, sin_phi, dy, g=HEALTHY, r=0.0):
     dy[MESH] = 0.0
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def rhs(y, p, dy):
     """dy = F(y) for the full state (faults of y's mesh cycle); p = derived.pack's vector."""
     rhs_trig(y, frozen(p), math.cos(y[PHI]), math.sin(y[PHI]), dy, cycle_terms(y[MESH], p),
@@ -268,7 +268,7 @@ def _hermite(y0, d0, y1, d1, h, th):
             + (-2.0 * th3 + 3.0 * th2) * y1 + (th3 - th2) * h * d1)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _store_row(out, row, tau, th, h, y0, d0, y1, d1, p, tmp, dtmp):
     """Write the dense-output state at fraction th of the step, plus its accelerations.
 
@@ -287,60 +287,61 @@ def _store_row(out, row, tau, th, h, y0, d0, y1, d1, p, tmp, dtmp):
         out[row, R_ACC + i] = dtmp[VEL + i]
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
-def _bisect(c, level, y0, d0, y1, d1, h, below, above):
-    """Fraction of the step where coordinate c crosses level (bisection on the Hermite cubic).
+@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
+def _hermite_slope(y0, d0, y1, d1, h, th):
+    """d/dth of :func:`_hermite` (per unit fraction of the step)."""
+    th2 = th * th
+    return ((6.0 * th2 - 6.0 * th) * (y0 - y1) + (3.0 * th2 - 4.0 * th + 1.0) * h * d0
+            + (3.0 * th2 - 2.0 * th) * h * d1)
 
-    The bracket only shrinks, and the answer lies inside it, so once it is inside
-    ``[0, below]`` or ``[above, 1]`` the answer is known to fall there and 0.0 is returned
-    early (a caller that only keeps fractions in ``(below, above)`` loses nothing; the
-    fractions it keeps are bit for bit those of the full bisection).
 
-    Written for speed, with the plain bisection's numbers: the update is branch-free (the
-    sign tests are unpredictable), and two halvings are done per pass.  The second midpoint
-    is one of two values known before the first test, so both cubics are evaluated alongside
-    the first one, not after it: three independent evaluations per two halvings instead of
-    two dependent ones.  Every midpoint, value and test is the one the plain loop computes.
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
+def _root(c, level, y0, d0, y1, d1, h):
+    """Fraction of the step where coordinate c crosses level: a root of the Hermite cubic.
+
+    Safeguarded Newton (Numerical Recipes' rtsafe): the bracket [lo, hi] keeps the sign change
+    of the step's ends, a Newton step that would leave it (or stall) is replaced by a
+    bisection, and the iteration stops when a step is below 1e-15 of the step length.  Newton
+    converges quadratically from the secant start, so a crossing costs about five cubic
+    evaluations where a bisection to the same resolution took fifty (the bisection was most
+    of the cost of a clearance crossing).  Where the cubic has three roots in the step, the
+    one found is inside the bracket, as it was with bisection.
     """
-    lo = 0.0
-    hi = 1.0
     a = y0[c]
     da = d0[c]
     b = y1[c]
     db = d1[c]
     g_lo = a - level
-    for _ in range(26):
-        mid = 0.5 * (lo + hi)
-        up = 0.5 * (mid + hi)           # the next midpoint if the root is above mid ...
-        down = 0.5 * (lo + mid)         # ... or below it
-        g = _hermite(a, da, b, db, h, mid) - level
-        g_up = _hermite(a, da, b, db, h, up) - level
-        g_down = _hermite(a, da, b, db, h, down) - level
-        same = (g > 0.0) == (g_lo > 0.0)
-        lo = mid if same else lo
-        g_lo = g if same else g_lo
-        hi = hi if same else mid
-        if hi - lo < 1e-15:
+    g_hi = b - level
+    if g_lo == 0.0:
+        return 0.0
+    if g_hi == 0.0:
+        return 1.0
+    up = g_hi > 0.0                    # g rises through the bracket
+    lo = 0.0
+    hi = 1.0
+    x = g_lo / (g_lo - g_hi)           # secant start (in (0, 1): the ends differ in sign)
+    dx_old = 1.0
+    for _ in range(64):
+        g = _hermite(a, da, b, db, h, x) - level
+        if g == 0.0:
+            return x
+        if (g > 0.0) == up:
+            hi = x
+        else:
+            lo = x
+        slope = _hermite_slope(a, da, b, db, h, x)
+        newton = x - g / slope if slope != 0.0 else -1.0
+        if lo < newton < hi and abs(newton - x) < 0.5 * dx_old:
+            dx = abs(newton - x)
+            x = newton
+        else:
+            dx = 0.5 * (hi - lo)
+            x = lo + dx
+        dx_old = dx
+        if dx < 1e-15 or hi - lo < 1e-15:
             break
-        if hi <= below or lo >= above:
-            return 0.0
-        mid = up if same else down
-        g = g_up if same else g_down
-        same = (g > 0.0) == (g_lo > 0.0)
-        lo = mid if same else lo
-        g_lo = g if same else g_lo
-        hi = hi if same else mid
-        if hi - lo < 1e-15:
-            break
-        if hi <= below or lo >= above:
-            return 0.0
-    return 0.5 * (lo + hi)
-
-
-@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def _locate(c, level, y0, d0, y1, d1, h):
-    """Fraction of the step where coordinate c crosses level (full bisection)."""
-    return _bisect(c, level, y0, d0, y1, d1, h, -1.0, 2.0)
+    return x
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
@@ -351,7 +352,7 @@ def channel(ch, p):
     return ch - 1, p[P_BBAR + ch - 1]
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _events_in_step(ev, n_ev, tau, h, y0, d0, y1, d1, p):
     """Append every clearance crossing inside the step; returns the new event count."""
     for ch in range(N_CHANNELS):
@@ -362,7 +363,7 @@ def _events_in_step(ev, n_ev, tau, h, y0, d0, y1, d1, p):
             g1 = y1[c] - level
             if (g0 > 0.0) == (g1 > 0.0):
                 continue
-            th = _locate(c, level, y0, d0, y1, d1, h)
+            th = _root(c, level, y0, d0, y1, d1, h)
             vel = _hermite(y0[c + VEL], d0[c + VEL], y1[c + VEL], d1[c + VEL], h, th)
             rising = g1 > 0.0
             if ch == 0:
@@ -382,7 +383,7 @@ def _events_in_step(ev, n_ev, tau, h, y0, d0, y1, d1, p):
     return n_ev
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _first_crossing(y0, d0, y1, d1, h, p):
     """Earliest fraction of the step (> MIN_FRACTION) where a clearance level is crossed, or 2."""
     best = 2.0
@@ -391,7 +392,7 @@ def _first_crossing(y0, d0, y1, d1, h, p):
         for side in range(2):
             level = b if side == 0 else -b
             if ((y0[c] - level) > 0.0) != ((y1[c] - level) > 0.0):
-                th = _bisect(c, level, y0, d0, y1, d1, h, MIN_FRACTION, best)
+                th = _root(c, level, y0, d0, y1, d1, h)
                 if MIN_FRACTION < th < best:
                     best = th
     return best
@@ -407,7 +408,7 @@ def any_crossing(y, y1, q):
     return crossed
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _outputs(ta, tb, ya, da, yb, db, p, run, out, pos, tmp, dtmp):
     """Samples, section point and events inside one (sub-)interval [ta, tb] of known ends.
 
@@ -443,7 +444,7 @@ def _rk4_free(ya, da, hs, p, q, w, k_out):
                 runout_force(m, phi + 0.5 * hs * w, p), runout_force(m, phi + hs * w, p), k_out)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def split_step(tau, tau1, th, y, k1, y1, d1, p, q, run, out, pos, scratch):
     """The kink-splitting branch: sub-steps to each crossing, then on to the grid point tau1.
 
@@ -458,13 +459,17 @@ def split_step(tau, tau1, th, y, k1, y1, d1, p, q, run, out, pos, scratch):
         ya[i] = y[i]
         da[i] = k1[i]
     ta = tau
+    big = 0.0
+    stepped = False         # y1, d1 already hold the step over the rest (the trial step)
     for sub in range(MAX_SPLITS + 1):
         rem = tau1 - ta
         hs = th * rem if th < 1.0 else rem
-        big = _rk4_free(ya, da, hs, p, q, w, y1)
+        if not stepped:
+            big = _rk4_free(ya, da, hs, p, q, w, y1)
         if not big <= run.limit:
             return DIVERGED, pos
-        rhs(y1, p, d1)
+        if not stepped:
+            rhs(y1, p, d1)
         tb = tau1 if th >= 1.0 else ta + hs
         pos = _outputs(ta, tb, ya, da, y1, d1, p, run, out, pos, tmp, dtmp)
         for i in range(N_STATE):
@@ -473,11 +478,13 @@ def split_step(tau, tau1, th, y, k1, y1, d1, p, q, run, out, pos, scratch):
         ta = tb
         if th >= 1.0:
             break
-        # Trial step over the rest to look for a further crossing.
+        # Trial step over the rest to look for a further crossing; without one, it is the
+        # last sub-step itself (the same operations on the same values).
         rem = tau1 - ta
-        _rk4_free(ya, da, rem, p, q, w, y1)
+        big = _rk4_free(ya, da, rem, p, q, w, y1)
         rhs(y1, p, d1)
         th = _first_crossing(ya, da, y1, d1, rem, p) if sub < MAX_SPLITS - 1 else 2.0
+        stepped = th >= 1.0
     for i in range(N_STATE):
         y1[i] = ya[i]
         d1[i] = da[i]
@@ -497,7 +504,7 @@ def needs_finish(y, y1, q, run, k_next, tau1):
                          <= tau1))
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def finish_step(tau, h, crossed, y, k1, y1, d1, c1, s1, p, q, run, out, pos, scratch):
     """Everything a step needs after the plain RK4 update y -> (y1, d1 = F(y1)).
 

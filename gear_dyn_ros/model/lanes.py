@@ -130,7 +130,7 @@ def _put_col(b, r, j, t):
     b[(r + 13) * LW + j] = t[13]
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _vector_step(b, limit):
     """The plain RK4 step of the block's lanes (the SIMD loop): end state, F, flags.
 
@@ -169,7 +169,7 @@ def _vector_step(b, limit):
         b[W_BUSY * LW + j] = 1.0 if busy else 0.0
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _freeze(b, j):
     """Lane j keeps its state: its work slots get the carried values back."""
     for i in range(N_STATE):
@@ -180,14 +180,14 @@ def _freeze(b, j):
     b[W_TAU * LW + j] = b[O_TAU * LW + j]
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _stop(b, j, g, step, out):
     b[O_STATUS * LW + j] = DIVERGED
     out.steps[g] = step
     _freeze(b, j)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _finish_lane(b, j, g, step, p, run, out, lane):
     """The rare part of lane j's step, by the scalar kernel's finish_step on slot copies.
 
@@ -221,7 +221,7 @@ def _finish_lane(b, j, g, step, p, run, out, lane):
     _store_outputs(g, pos, sec, ev, out)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _store_outputs(g, pos, sec, ev, out):
     """Section rows and events of one lane's step into its output rows; kinds counted."""
     cap = out.poincare.shape[1]
@@ -241,7 +241,7 @@ def _store_outputs(g, pos, sec, ev, out):
             out.n_events[g] = n + 1
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _commit(b):
     """Every lane moves to its step's end (frozen lanes were given their own state back)."""
     for i in range(2 * N_STATE + 3):
@@ -249,7 +249,7 @@ def _commit(b):
             b[(O_Y + i) * LW + j] = b[(W_Y + i) * LW + j]
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _accumulate(b, P, g0, n_real, stats):
     """Statistics at the step end of every running lane: mesh force range, acceleration sum."""
     for j in range(n_real):
@@ -300,7 +300,7 @@ def _load_block(carry, P, run, g0, b):
         b[O_STATUS * LW + j] = carry.status[g]
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _store_block(b, g0, n_real, carry):
     for j in range(n_real):
         g = g0 + j

@@ -1,7 +1,8 @@
 """Healthy is healthy: with every fault off the model gives today's numbers bit for bit.
 
 ``test/fixtures/healthy_reference.npz`` was written by the kernel *before* the fault model
-(main at 47cb925, see ``test/fixtures/make_healthy_reference.py``): section points in full,
+(main at 47cb925; re-based once for the Newton crossing root finder, see
+``test/fixtures/make_healthy_reference.py``): section points in full,
 digests of every sample row, of the housing-acceleration spectrum and of the events, for a
 periodic, a chaotic and a plain-RK4 operating point.  The chaotic case amplifies a difference
 in the last bit of any operation to O(1) within a few hundred periods, so exact equality here
