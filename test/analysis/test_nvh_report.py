@@ -102,8 +102,10 @@ def test_run_up_scenario_writes_a_campbell_diagram(tmp_path):
     assert spec['mesh_harmonics'][1] > 100 * max(spec['mesh_sidebands'].values())
 
 
+# A recording from before the shaft stream: neither ~/joint_states nor tacho pulses (the
+# current fixtures have tacho pulses on ~/events, which the node always publishes).
 FIXTURE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'fixtures',
-                       'periodic_omega1.mcap')
+                       'legacy_periodic_omega1.mcap')
 
 
 def test_a_recording_without_shaft_angles_skips_the_nvh_part_only(tmp_path, capsys):
@@ -111,5 +113,5 @@ def test_a_recording_without_shaft_angles_skips_the_nvh_part_only(tmp_path, caps
     assert analyze_main([FIXTURE, '--nvh-only', '--out', str(tmp_path)]) == 2
     assert 'neither ~/joint_states nor tacho pulses' in capsys.readouterr().err
     assert analyze_main([FIXTURE, '--lyapunov-periods', '0', '--out', str(tmp_path)]) == 0
-    report = json.loads((tmp_path / 'periodic_omega1_analysis.json').read_text())
+    report = json.loads((tmp_path / 'legacy_periodic_omega1_analysis.json').read_text())
     assert report['segments'] and 'tacho' in report['nvh']['skipped']
