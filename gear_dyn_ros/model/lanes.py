@@ -60,8 +60,8 @@ N_STATS = 4
 
 # Rows ("slots") of a block: every per-lane quantity at slot * LW + lane.
 LW = 8
-O_Y = 0                         # state (15)
-O_K = O_Y + N_STATE             # F(state) (15)
+O_Y = 0                         # state (16): updated in place by the step
+O_K = O_Y + N_STATE             # F(state) (16)
 O_COS = O_K + N_STATE
 O_SIN = O_COS + 1
 O_TAU = O_COS + 2
@@ -70,16 +70,16 @@ O_H = O_COS + 4
 O_CH = O_COS + 5                # cos / sin of half a step's phase advance
 O_SH = O_COS + 6
 O_Q = O_COS + 7                 # frozen coefficients (N_PARAMS)
-O_W = O_Q + N_PARAMS            # the step's end state (15), F of it (15), then flags:
-W_Y = O_W
-W_D = O_W + N_STATE
-W_COS = W_D + N_STATE
-W_SIN = W_COS + 1
-W_TAU = W_COS + 2
-W_BIG = W_COS + 3
-W_CROSSED = W_COS + 4
-W_BUSY = W_COS + 5
-N_SLOTS = W_COS + 6
+O_V = O_Q + N_PARAMS            # the step's start: state (16), F (16), cos, sin, tau; flags
+V_Y = O_V
+V_K = O_V + N_STATE
+V_COS = V_K + N_STATE
+V_SIN = V_COS + 1
+V_TAU = V_COS + 2
+W_BIG = V_COS + 3
+W_CROSSED = V_COS + 4
+W_BUSY = V_COS + 5
+N_SLOTS = V_COS + 6
 SECTION_ROOM = kernel.MAX_SPLITS + 2        # section rows one step can produce, with margin
 
 
@@ -132,11 +132,15 @@ def _put_col(b, r, j, t):
 
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _vector_step(b, limit):
-    """The plain RK4 step of the block's lanes (the SIMD loop): end state, F, flags.
+    """The plain RK4 step of the block's lanes (the SIMD loop), in place: end state, F, flags.
 
     Same operations as kernel.integrate's step (rotation of the phase's cos/sin, rk4_core,
     F at the end); a lane is flagged busy when the scalar kernel would do more than that.
+    The step's start goes to the V_* slots (what a busy lane's finish, or a frozen lane,
+    needs), its end to the O_* slots, so no second pass copies the end over the start.
+    Returns whether any lane is busy (most block-steps have none).
     """
+    any_busy = False
     for j in range(LW):
         c0 = b[O_COS * LW + j]
         s0 = b[O_SIN * LW + j]
@@ -149,35 +153,48 @@ def _vector_step(b, limit):
         s1 = sm * c_half + cm * s_half
         q = _q_of(b, j)
         y = _col(b, O_Y, j)
-        o = kernel.rk4_core(y, _col(b, O_K, j), h, q, cm, sm, c1, s1)
+        k = _col(b, O_K, j)
+        phi = b[(O_Y + PHI) * LW + j]
+        tau = b[O_TAU * LW + j]
+        o = kernel.rk4_core(y, k, h, q, cm, sm, c1, s1)
         big = kernel.max_abs(o)
-        phi1 = b[(O_Y + PHI) * LW + j] + h * q[P_OMEGA_H]
-        _put_col(b, W_Y, j, o)
-        b[(W_Y + PHI) * LW + j] = phi1
-        b[(W_Y + MESH) * LW + j] = b[(O_Y + MESH) * LW + j]
-        _put_col(b, W_D, j, kernel.derivative(o, q, c1, s1))
-        b[(W_D + PHI) * LW + j] = q[P_OMEGA_H]
-        b[(W_D + MESH) * LW + j] = 0.0
-        b[W_COS * LW + j] = c1
-        b[W_SIN * LW + j] = s1
-        b[W_TAU * LW + j] = b[O_TAU * LW + j] + h
+        phi1 = phi + h * q[P_OMEGA_H]
+        _put_col(b, V_Y, j, y)
+        b[(V_Y + PHI) * LW + j] = phi
+        b[(V_Y + MESH) * LW + j] = b[(O_Y + MESH) * LW + j]
+        _put_col(b, V_K, j, k)
+        b[(V_K + PHI) * LW + j] = b[(O_K + PHI) * LW + j]
+        b[(V_K + MESH) * LW + j] = b[(O_K + MESH) * LW + j]
+        b[V_COS * LW + j] = c0
+        b[V_SIN * LW + j] = s0
+        b[V_TAU * LW + j] = tau
+        _put_col(b, O_Y, j, o)
+        b[(O_Y + PHI) * LW + j] = phi1
+        _put_col(b, O_K, j, kernel.derivative(o, q, c1, s1))
+        b[(O_K + PHI) * LW + j] = q[P_OMEGA_H]
+        b[(O_K + MESH) * LW + j] = 0.0
+        b[O_COS * LW + j] = c1
+        b[O_SIN * LW + j] = s1
+        b[O_TAU * LW + j] = tau + h
         b[W_BIG * LW + j] = big
         crossed = kernel.any_crossing(y, o, q)
         b[W_CROSSED * LW + j] = 1.0 if crossed else 0.0
         busy = ((not big <= limit) | crossed | (phi1 >= TWO_PI)
                 | (b[O_STATUS * LW + j] != OK))
         b[W_BUSY * LW + j] = 1.0 if busy else 0.0
+        any_busy |= busy
+    return any_busy
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _freeze(b, j):
-    """Lane j keeps its state: its work slots get the carried values back."""
+    """Lane j keeps its state: the step's start is put back."""
     for i in range(N_STATE):
-        b[(W_Y + i) * LW + j] = b[(O_Y + i) * LW + j]
-        b[(W_D + i) * LW + j] = b[(O_K + i) * LW + j]
-    b[W_COS * LW + j] = b[O_COS * LW + j]
-    b[W_SIN * LW + j] = b[O_SIN * LW + j]
-    b[W_TAU * LW + j] = b[O_TAU * LW + j]
+        b[(O_Y + i) * LW + j] = b[(V_Y + i) * LW + j]
+        b[(O_K + i) * LW + j] = b[(V_K + i) * LW + j]
+    b[O_COS * LW + j] = b[V_COS * LW + j]
+    b[O_SIN * LW + j] = b[V_SIN * LW + j]
+    b[O_TAU * LW + j] = b[V_TAU * LW + j]
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
@@ -200,24 +217,24 @@ def _finish_lane(b, j, g, step, p, run, out, lane):
         return
     y, k1, y1, d1, scratch, sec, ev, dummy_s, counts = lane
     for i in range(N_STATE):
-        y[i] = b[(O_Y + i) * LW + j]
-        k1[i] = b[(O_K + i) * LW + j]
-        y1[i] = b[(W_Y + i) * LW + j]
-        d1[i] = b[(W_D + i) * LW + j]
+        y[i] = b[(V_Y + i) * LW + j]
+        k1[i] = b[(V_K + i) * LW + j]
+        y1[i] = b[(O_Y + i) * LW + j]
+        d1[i] = b[(O_K + i) * LW + j]
     h = b[O_H * LW + j]
     srun = kernel.Run(h, 0, 0.0, 0.0, run.want_events, run.limit)
     sout = kernel.Outputs(dummy_s, sec, ev, counts)
     status, c1, s1, pos = kernel.finish_step(
-        b[O_TAU * LW + j], h, b[W_CROSSED * LW + j] != 0.0, y, k1, y1, d1, b[W_COS * LW + j],
-        b[W_SIN * LW + j], p, _q_of(b, j), srun, sout, (0, 0, 0, 0), scratch)
+        b[V_TAU * LW + j], h, b[W_CROSSED * LW + j] != 0.0, y, k1, y1, d1, b[O_COS * LW + j],
+        b[O_SIN * LW + j], p, _q_of(b, j), srun, sout, (0, 0, 0, 0), scratch)
     if status == DIVERGED:
         _stop(b, j, g, step, out)
         return
     for i in range(N_STATE):
-        b[(W_Y + i) * LW + j] = y1[i]
-        b[(W_D + i) * LW + j] = d1[i]
-    b[W_COS * LW + j] = c1
-    b[W_SIN * LW + j] = s1
+        b[(O_Y + i) * LW + j] = y1[i]
+        b[(O_K + i) * LW + j] = d1[i]
+    b[O_COS * LW + j] = c1
+    b[O_SIN * LW + j] = s1
     _store_outputs(g, pos, sec, ev, out)
 
 
@@ -239,14 +256,6 @@ def _store_outputs(g, pos, sec, ev, out):
             for c in range(EVENT_ROW):
                 out.events[g, n, c] = ev[k, c]
             out.n_events[g] = n + 1
-
-
-@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
-def _commit(b):
-    """Every lane moves to its step's end (frozen lanes were given their own state back)."""
-    for i in range(2 * N_STATE + 3):
-        for j in range(LW):
-            b[(O_Y + i) * LW + j] = b[(W_Y + i) * LW + j]
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
@@ -335,14 +344,13 @@ def advance_block(carry, P, run, out, blk):
     for j in range(n_real):
         out.steps[g0 + j] = run.n_steps if carry.status[g0 + j] == OK else 0
     for step in range(run.n_steps):
-        _vector_step(b, run.limit)
-        for j in range(n_real):
-            if b[W_BUSY * LW + j] != 0.0:
-                _finish_lane(b, j, g0 + j, step, P[g0 + j], run, out, lane)
-        for j in range(n_real, LW):     # padding lanes: any outputs are thrown away
-            if b[W_BUSY * LW + j] != 0.0:
-                _freeze(b, j)
-        _commit(b)
+        if _vector_step(b, run.limit):
+            for j in range(n_real):
+                if b[W_BUSY * LW + j] != 0.0:
+                    _finish_lane(b, j, g0 + j, step, P[g0 + j], run, out, lane)
+            for j in range(n_real, LW):     # padding lanes: any outputs are thrown away
+                if b[W_BUSY * LW + j] != 0.0:
+                    _freeze(b, j)
         if run.want_stats:
             _accumulate(b, P, g0, n_real, out.stats)
     _store_block(b, g0, n_real, carry)
