@@ -3,13 +3,15 @@
 Full model, section points on, splitting on, events off (as in sweeps): the same L
 trajectories (omega_h spread over [0.2, 2.3], the range of Fig. 2(a)) advanced by the scalar
 ``kernel.integrate`` one after the other, and by ``lanes.advance`` all at once, on one thread.
-The ratio is measured in this run; CPU time (process_time) makes it robust to other load.
+The ratio is measured in this run; CPU time (process_time) makes it robust to other load,
+and each side is timed ``--repeat`` times, alternating, keeping the best (the timeit rule: on
+a shared machine other work only ever adds time).
 Inputs and output buffers are made before the clocks start (the lanes' section buffers are
 NaN-filled, which once cost them 20 % at 256 lanes).  Also checks that both give the same end
 states bit for bit.
 
     eval "$(./run env)"; python bench/bench_lanes.py [--lanes 8 16 32 64 128] [--periods 40]
-        [--settle 300]
+        [--settle 300] [--repeat 3]
 """
 
 import argparse
@@ -63,10 +65,13 @@ def main() -> None:
     ap.add_argument('--settle', type=int, default=0, metavar='P',
                     help='first run every trajectory P mesh periods untimed (300: the Fig. '
                     '2(a) operating points, as a sweep point after its transient)')
+    ap.add_argument('--repeat', type=int, default=3, metavar='N',
+                    help='time each side N times, alternating, and keep the best')
     args = ap.parse_args()
     numba.set_num_threads(1)
     print(f'CPU: {cpu_model()}; numba {numba.__version__}; one thread; {time.strftime("%F %T")}'
-          f'; load average {os.getloadavg()[0]:.2f}; settle {args.settle} periods')
+          f'; load average {os.getloadavg()[0]:.2f}; settle {args.settle} periods; best of '
+          f'{args.repeat}')
     base = GearParams()
     plist0 = [base.with_changes(omega_h=w) for w in (0.5, 1.0)]
     y0 = np.stack([static_equilibrium(p) for p in plist0])
@@ -78,15 +83,18 @@ def main() -> None:
         y0 = np.stack([static_equilibrium(p) for p in plist])
         if args.settle:
             y0 = lane_run(lane_inputs(plist, y0, args.settle * base.steps_per_period))
-        inputs = scalar_inputs(plist, y0, n)
-        t0 = time.process_time()
-        ys = scalar_run(inputs)
-        t_s = time.process_time() - t0
-        inputs = lane_inputs(plist, y0, n)
-        t0 = time.process_time()
-        yl = lane_run(inputs)
-        t_l = time.process_time() - t0
-        same = np.array_equal(ys, yl)
+        t_s = t_l = np.inf
+        same = True
+        for _ in range(max(1, args.repeat)):
+            inputs = scalar_inputs(plist, y0, n)
+            t0 = time.process_time()
+            ys = scalar_run(inputs)
+            t_s = min(t_s, time.process_time() - t0)
+            inputs = lane_inputs(plist, y0, n)
+            t0 = time.process_time()
+            yl = lane_run(inputs)
+            t_l = min(t_l, time.process_time() - t0)
+            same &= np.array_equal(ys, yl)
         steps = L * n
         print(f'L = {L:4d}: scalar {steps / t_s / 1e6:6.2f} M traj-steps/s, lanes '
               f'{steps / t_l / 1e6:6.2f} M traj-steps/s per core, ratio {t_s / t_l:5.2f}x, '

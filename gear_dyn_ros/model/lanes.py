@@ -33,6 +33,7 @@ import numba as nb
 import numpy as np
 
 from . import kernel
+from .codegen import simd_frame
 from .kernel import FASTMATH, OK, DIVERGED, TWO_PI
 from .layout import (D, E_KIND, EVENT_ROW, MESH, N_PARAMS, N_STATE, P_BACKLASH, P_EPS,
                      P_OMEGA_H, P_ZETA_M, PHI, ROW, T_COS, T_SIN, T_VALID, VEL)
@@ -140,6 +141,7 @@ def _vector_step(b, limit):
     needs), its end to the O_* slots, so no second pass copies the end over the start.
     Returns whether any lane is busy (most block-steps have none).
     """
+    simd_frame()            # aligned spills, the host's widest vectors (codegen.py)
     any_busy = False
     for j in range(LW):
         c0 = b[O_COS * LW + j]

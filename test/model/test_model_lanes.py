@@ -118,3 +118,7 @@ def test_the_lane_step_compiles_to_vector_arithmetic():
     # one RK4 step is about 530 flops per lane: most of them must be vector operations
     assert len(widths) >= 100 and min(int(w) for w in widths) >= 2
     assert len(widths) > len(scalar)
+    # codegen.simd_frame reached LLVM: the step's frame is realigned (aligned spills in every
+    # process) and it asks for the host's widest vectors
+    assert 'alignstack=64' in ir or 'alignstack(64)' in ir
+    assert '"prefer-vector-width"="512"' in ir
