@@ -1,7 +1,7 @@
 """numba's on-disk cache follows every jitted source (gear_dyn_ros.numba_cache).
 
-numba stamps a cache entry with the decorated function's own file only, and stepper.py,
-lyapunov.py and sweep.py inline the kernel: without the keyed cache directory a changed
+numba stamps a cache entry with the decorated function's own file only, and lanes.py,
+stepper.py and lyapunov.py inline the kernel: without the keyed cache directory a changed
 kernel.py (with its modification time kept, as colcon and pip do) left those paths on the old
 kernel.  These tests work on a temporary copy of the installed package, in subprocesses.
 """
@@ -20,23 +20,33 @@ import pytest
 INSTALLED = Path(gear_dyn_ros.__file__).resolve().parent
 KERNEL_LINE = 'k_t = 1.0 - q[P_EPS] * cos_phi'
 
-# The mesh deflection after 2 mesh periods through stepper.advance_steps, which numba caches
-# with kernel.integrate inlined (the sweep's and the Lyapunov estimator's door to the kernel).
+# F(y) as the sweep's lane kernel computes it: lanes._load_block, the first thing every block
+# of every sweep step runs, evaluates kernel.rhs_trig (inlined, so compiled into lanes.py's
+# cache entry, which numba stamps with lanes.py alone) where a lane's F is not yet known.
+# Beside it the kernel's own kernel.rhs on the same state, which numba itself recompiles when
+# kernel.py changes: a stale lane entry shows as F != rhs.  (This probe compiles in ~1 s; the
+# whole stepper.advance_steps path, which the test drove before, took 22-45 s to compile.)
 PROBE = r'''
-import json, os
+import json
 import numba
 import numpy as np
 import gear_dyn_ros
-from gear_dyn_ros.analysis import stepper
-from gear_dyn_ros.model import GearParams
+from gear_dyn_ros.model import GearParams, kernel, lanes
 from gear_dyn_ros.model.derived import pack, static_equilibrium
 p = GearParams()
-carry = stepper.new_carry(static_equilibrium(p).copy())
-out = stepper.new_outputs(64)
-status = stepper.advance_steps(carry, pack(p), 2 * np.pi / 256, 512, out, 1e3)
-stats = stepper.advance_steps.stats
-print(json.dumps({'status': int(status), 'D': carry.y[6].hex(), 'file': gear_dyn_ros.__file__,
-                  'cache': numba.config.CACHE_DIR, 'hits': sum(stats.cache_hits.values()),
+y = static_equilibrium(p).copy()
+P = np.array([pack(p)])
+carry = lanes.new_carry(y[None, :])
+run = lanes.LaneRun(np.full(1, 2 * np.pi / 256), 0, False, False, 1e3)
+block = np.zeros(lanes.N_SLOTS * lanes.LW)
+lanes._load_block(carry, P, run, 0, block)
+F = [block[(lanes.O_K + i) * lanes.LW] for i in range(y.size)]
+rhs = np.zeros_like(y)
+kernel.rhs(y, P[0], rhs)
+stats = lanes._load_block.stats
+print(json.dumps({'F': [f.hex() for f in F], 'rhs': [f.hex() for f in rhs],
+                  'file': gear_dyn_ros.__file__, 'cache': numba.config.CACHE_DIR,
+                  'hits': sum(stats.cache_hits.values()),
                   'misses': sum(stats.cache_misses.values())}))
 '''
 
@@ -142,14 +152,20 @@ def _link_tree(src: Path, dst: Path, names) -> None:
                 shutil.copy2(f, dst / name / f.name)
 
 
-@pytest.mark.slow          # compiles the changed kernel
 def test_a_changed_kernel_reaches_the_cached_analysis_path(package_copy, tmp_path):
+    """Change the kernel and see the sweep's lane kernel follow (issue 14).
+
+    The probe is lanes._load_block, the sweep's per-block evaluation of F(y), not the whole
+    stepper path: the defect is the same for every cached function outside kernel.py that
+    inlines kernel code (its entry is stamped with its own file only), and the keyed cache
+    directory is what fixes it for all of them; this one compiles in ~1 s instead of 22-45 s.
+    """
     # The original kernel through this session's own cache base: compiled there once per
     # machine (entries do not depend on where the package lies), found by every later run.
     base = Path(os.environ[numba_cache.ENV_DIR]).parent
     before = _run(PROBE, _env(package_copy, NUMBA_CACHE_DIR=str(base)))
     assert before['file'].startswith(str(package_copy)), before
-    assert before['status'] == 0
+    assert before['F'] == before['rhs'], before
     digest = Path(before['cache']).name
     assert digest == numba_cache.sources_hash(package_copy / 'gear_dyn_ros')
     # A cache of its own holding those old-kernel entries, where the changed kernel runs.
@@ -157,7 +173,7 @@ def test_a_changed_kernel_reaches_the_cached_analysis_path(package_copy, tmp_pat
     entries = {Path(n).with_suffix('').as_posix().replace('/', '_')
                for n in numba_cache.jitted_sources(package_copy / 'gear_dyn_ros')}
     _link_tree(Path(before['cache']), cache / digest, entries)
-    assert (cache / digest / 'analysis_stepper').is_dir()
+    assert (cache / digest / 'model_lanes').is_dir()
     env = _env(package_copy, NUMBA_CACHE_DIR=str(cache))
     kernel = package_copy / 'gear_dyn_ros' / 'model' / 'kernel.py'
     original = kernel.read_text()
@@ -165,11 +181,12 @@ def test_a_changed_kernel_reaches_the_cached_analysis_path(package_copy, tmp_pat
     after = _run(PROBE, env)
     assert Path(after['cache']).parent == cache and Path(after['cache']).name != digest
     assert after['misses'] >= 1 and after['hits'] == 0, after
-    assert after['D'] != before['D'], 'stepper ran the cached old kernel'
+    assert after['F'] != before['F'], 'the lane kernel ran the cached old kernel'
+    assert after['F'] == after['rhs'], 'the lane kernel and the kernel disagree'
     # Back to the original kernel: its cache entries are found again, same bits.
     kernel.write_text(original)
     again = _run(PROBE, env)
-    assert (again['cache'], again['D']) == (str(cache / digest), before['D'])
+    assert (again['cache'], again['F']) == (str(cache / digest), before['F'])
     assert again['hits'] >= 1 and again['misses'] == 0, again
     # Another copy of the same sources elsewhere, with new modification times (a fresh
     # clone, a second worktree): the same entries, nothing compiled.
@@ -179,5 +196,5 @@ def test_a_changed_kernel_reaches_the_cached_analysis_path(package_copy, tmp_pat
         f.touch()
     moved = _run(PROBE, _env(other, NUMBA_CACHE_DIR=str(cache)))
     assert moved['file'].startswith(str(other)), moved
-    assert (moved['cache'], moved['D']) == (str(cache / digest), before['D'])
+    assert (moved['cache'], moved['F']) == (str(cache / digest), before['F'])
     assert moved['hits'] >= 1 and moved['misses'] == 0, moved
