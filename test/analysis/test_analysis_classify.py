@@ -2,6 +2,7 @@
 
 import json
 
+import numba
 import numpy as np
 import pytest
 
@@ -95,7 +96,21 @@ def test_analyze_cli_direct_writes_png_and_json(tmp_path, capsys):
 
 @pytest.mark.slow          # the whole reproduction at the quick resolution
 def test_reproduce_quick_writes_the_claims_table(tmp_path):
-    assert reproduce_main(['--quick', '--out', str(tmp_path), '--no-progress']) == 0
+    """The claim-by-claim verdicts of the quick reproduction.
+
+    On one numba thread: every quick sweep has 2 continuation segments (43 points, at least 16
+    per segment, whatever the thread count), i.e. one block of lanes, so a second thread has
+    nothing to do but wait at the end of each of ~10^4 parallel calls, and beside the other
+    pytest-xdist worker it waits for a core each time (quick sweeps 4.5 s on one thread, 23 s on
+    two with one core busy, same bits).  Threads do not change the numbers (blocks of lanes are
+    independent; test_analysis_sweep checks serial == parallel).
+    """
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        assert reproduce_main(['--quick', '--out', str(tmp_path), '--no-progress']) == 0
+    finally:
+        numba.set_num_threads(threads)
     doc = json.loads((tmp_path / 'reproduction.json').read_text())
     assert len(doc['claims']) >= 19
     assert {r['agree'] for r in doc['claims']} <= {'yes', 'no', 'n/a'}
