@@ -2,11 +2,14 @@
 
     python history_subscriber.py DEPTH
 
-Prints 'ready' once matched, then on SIGINT one JSON line: blocks received and the first
-sample index of each, so the test can check that nothing is missing or repeated.
+Prints 'ready' once matched, then one JSON line (blocks received and the first sample index of
+each, so the test can check that nothing is missing or repeated) on SIGINT, or once told the
+number of blocks sent (a line on stdin): after that many arrived and SETTLE_S more (a repeat
+would then show), or after REPAIR_TIMEOUT_S without them (the missing ones stay missing).
 """
 
 import json
+import select
 import signal
 import sys
 import time
@@ -18,6 +21,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 
 RATE = 51200.0
+SETTLE_S = 0.5
+REPAIR_TIMEOUT_S = 30.0
 
 
 def main() -> None:
@@ -36,8 +41,17 @@ def main() -> None:
         rclpy.spin_once(node, timeout_sec=0.1)
     time.sleep(1.0)
     print('ready', flush=True)
+    want, deadline = None, None
     while not stop:
         rclpy.spin_once(node, timeout_sec=0.05)
+        if want is None and select.select([sys.stdin], [], [], 0.0)[0]:
+            want = int(sys.stdin.readline())
+            deadline = time.monotonic() + REPAIR_TIMEOUT_S
+        if want is not None:
+            if len(blocks) >= want:
+                deadline = min(deadline, time.monotonic() + SETTLE_S)
+            if time.monotonic() >= deadline:
+                break
     first, count = [], []
     for data in blocks:
         t = cloud_decode.decode(data).columns()['t']

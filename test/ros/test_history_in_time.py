@@ -73,7 +73,8 @@ def run_paused_subscriber(tmp_path, extra_args=(), pause_s: float = PAUSE_S):
                        '-p', 'status_period:=0.0', '-p', 'live_rate:=0.0', *extra_args],
                       tmp_path / 'sim.log')
     sub = subprocess.Popen([sys.executable, str(HERE / 'history_subscriber.py'),
-                            str(interface.CHUNK_DEPTH)], stdout=subprocess.PIPE, text=True)
+                            str(interface.CHUNK_DEPTH)], stdin=subprocess.PIPE,
+                           stdout=subprocess.PIPE, text=True)
     rclpy.init()
     h = Harness('gear_dyn_history_test', keys=('diagnostics',))
     try:
@@ -92,9 +93,9 @@ def run_paused_subscriber(tmp_path, extra_args=(), pause_s: float = PAUSE_S):
         n_diag = len(h.received['diagnostics'])
         assert h.spin_until(lambda: len(h.received['diagnostics']) > n_diag + 2, 30.0)
         sent = int(_timing_totals(h)['messages_samples'])
-        h.spin_for(5.0)                 # repairs: resent on NACKs (heartbeats every few s)
-        sub.send_signal(signal.SIGINT)
-        out, _ = sub.communicate(timeout=60)
+        # Repairs (resent on NACKs, heartbeats every few s): the subscriber waits for all
+        # `sent` blocks, up to its REPAIR_TIMEOUT_S, then reports.
+        out, _ = sub.communicate(f'{sent}\n', timeout=120)
         return sent, json.loads(out.strip().splitlines()[-1])
     finally:
         if sub.poll() is None:
