@@ -16,6 +16,13 @@ import pytest
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_STATIC_PEERS', '127.0.0.1')
 
+# numba's parallel code runs on GNU OpenMP here (numba.threading_layer() == 'omp'), whose idle
+# threads spin at every barrier before they sleep.  Beside the other pytest-xdist worker (and
+# the nodes and CLIs the tests start) a spinning thread takes the core that the thread it waits
+# for needs: the quick reproduction's sweeps took 116 s with the default policy against 11 s
+# with 'passive' on 2 loaded cores (8 s on one thread), same bits.  Only scheduling changes.
+os.environ.setdefault('OMP_WAIT_POLICY', 'passive')
+
 # Domain ids Fast DDS can use on Linux without port clashes (REP 2000 / ROS 2 docs).
 DOMAIN_IDS = list(range(1, 102)) + list(range(215, 233))
 _DOMAIN_LOCK = None
