@@ -98,12 +98,12 @@ class Session:
         self.start_omega_h = self.h.get(['omega_h'])['omega_h']
         self.h.set_ok(paused=False)
         _wait_holding(self.h, MID)
-        self.h.spin_for(1.5)                # one more diagnostics message while holding
+        self._one_more_diagnostics()        # one more diagnostics message while holding
         self.mid = [_ground_truth(m) for m in self.h.messages('diagnostics')
                     if stamp_ns(m.header.stamp) >= round(MID * 1e9)]
         self.h.set_ok(stop_time=END)
         _wait_holding(self.h, END)
-        self.h.spin_for(1.5)
+        self._one_more_diagnostics()
         n_diag = len(self.h.messages('diagnostics'))
         self.end = [_ground_truth(m) for m in self.h.messages('diagnostics')
                     if stamp_ns(m.header.stamp) >= round(END * 1e9)]
@@ -113,7 +113,7 @@ class Session:
         self.live = self.h.set(scenario=str(tmp / 'live.yaml'))[0]
         self.h.set_ok(stop_time=LIVE_STOP)
         _wait_holding(self.h, LIVE_STOP)
-        self.h.spin_for(1.5)
+        self._one_more_diagnostics()
         self.live_omega_h = self.h.get(['omega_h'])['omega_h']
         self.live_truth = [_ground_truth(m) for m in self.h.messages('diagnostics', n_diag)
                            if stamp_ns(m.header.stamp) >= round(LIVE_STOP * 1e9)]
@@ -122,6 +122,11 @@ class Session:
         self.h.destroy()
         rclpy.shutdown()
         self.reference()
+
+    def _one_more_diagnostics(self) -> None:
+        """Until the next /diagnostics message (1 Hz of wall time) has arrived."""
+        n = len(self.h.received['diagnostics'])
+        assert self.h.spin_until(lambda: len(self.h.received['diagnostics']) > n, 30.0)
 
     def reference(self) -> None:
         sc = Scenario.from_text(SCENARIO, source=str(self.path))
