@@ -67,9 +67,10 @@ def _unreadable_recording(path: str) -> Optional[str]:
 
 def analyze_main(argv: Optional[List[str]] = None) -> int:
     """Analyse a recorded run (per segment of constant parameters) or a direct run."""
-    from . import figures, nvh_cli
+    # matplotlib (figures, report) only once there is something to draw: a bad file gets its
+    # one line without the ~0.4 s of importing it.
+    from . import nvh_cli
     from .analyze import analyze_direct, analyze_recording, public
-    from .report import _json_default
     ap = argparse.ArgumentParser(
         prog='analyze', description='Poincare map, spectrum, phase portrait, impacts and '
         'motion class (with the largest Lyapunov exponent) of a recorded MCAP run, per '
@@ -122,6 +123,8 @@ def analyze_main(argv: Optional[List[str]] = None) -> int:
             return 2
         stem = os.path.splitext(os.path.basename(args.run))[0]
         out = args.out or os.path.splitext(args.run)[0] + '_analysis'
+    from . import figures
+    from .report import _json_default
     os.makedirs(out, exist_ok=True)
     files = []
     for k, rep in enumerate(reports):
