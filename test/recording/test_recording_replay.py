@@ -86,7 +86,9 @@ def foreign_recording(tmp_path_factory):
 
 
 class Listener:
-    """Subscriber node collecting (arrival monotonic time, raw bytes) per topic."""
+    """Subscriber node collecting (arrival monotonic time, raw bytes) per topic, and in
+    ``sent`` the DDS source timestamp of each (the publisher's clock at its write, ns): the
+    replay's own pace, whatever delays this process' executor thread adds to the arrivals."""
 
     def __init__(self, context, topics, types=None):
         from geometry_msgs.msg import PointStamped
@@ -97,8 +99,9 @@ class Listener:
                  **(types or {})}
         self.node = rclpy.create_node('replay_listener', context=context)
         self.got = {t: [] for t in topics}
+        self.sent = {t: [] for t in topics}
         self.subs = [self.node.create_subscription(
-            types[t], t, (lambda data, t=t: self.got[t].append((time.monotonic(), data))),
+            types[t], t, (lambda data, info, t=t: self._take(t, data, info)),
             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE), raw=True)
             for t in topics]
         self.ex = SingleThreadedExecutor(context=context)
@@ -106,6 +109,10 @@ class Listener:
         self._stop = False
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
+
+    def _take(self, topic, data, info):
+        self.sent[topic].append(info['source_timestamp'])
+        self.got[topic].append((time.monotonic(), data))
 
     def _spin(self):
         while not self._stop:
@@ -149,10 +156,12 @@ def test_rate_one_count_order_bytes_and_timing(context, recording):
         for t in topics:
             assert [d for _, d in listener.got[t]] == [d for d, _ in want[t]], t
         # Timing: replay never runs ahead of the recording (a lower bound: a loaded machine
-        # only makes it later; the pace itself is measured in bench/, not asserted).
-        arr = np.array([a for a, _ in listener.got['/clock']])
+        # only makes it later; the pace itself is measured in bench/, not asserted).  Read
+        # on the publisher's write stamps: an arrival span shrinks when this process takes
+        # the first message late (1.91 s for 2.0 s once, on 3 workers of 2 cores).
+        sent = np.array(listener.sent['/clock']) * 1e-9
         log = np.array([ts for _, ts in want['/clock']]) * 1e-9
-        assert arr[-1] - arr[0] >= (log[-1] - log[0]) - 0.05
+        assert sent[-1] - sent[0] >= (log[-1] - log[0]) - 0.05
     finally:
         listener.close()
 
@@ -257,9 +266,10 @@ def test_replay_fixture_exact_order_slow_rate(context):
             assert [unpadded(d, len(w)) for (_, d), w in zip(listener.got[t], want[t])] \
                 == want[t], t
             assert len(listener.got[t]) == len(want[t]), t
-        # --rate 0.1 stretches the recording tenfold (a lower bound: never early).
-        arr = [a for t in topics for a, _ in listener.got[t]]
-        assert max(arr) - min(arr) >= 10 * span - 0.1, (max(arr) - min(arr), span)
+        # --rate 0.1 stretches the recording tenfold (a lower bound: never early; on the
+        # publisher's write stamps, as above).
+        sent = [s * 1e-9 for t in topics for s in listener.sent[t]]
+        assert max(sent) - min(sent) >= 10 * span - 0.1, (max(sent) - min(sent), span)
     finally:
         listener.close()
 
