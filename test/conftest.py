@@ -107,7 +107,8 @@ def pytest_configure_node(node):
 
 @pytest.hookimpl(optionalhook=True)
 def pytest_xdist_auto_num_workers(config):
-    """``-n auto`` (pytest.ini): the default suite in parallel, chosen paths in this process.
+    """``-n auto`` (pytest.ini): the default suite in parallel (one worker more than CPUs),
+    chosen paths in this process.
 
     A run of one file gains nothing from workers that each collect the whole selection;
     GEAR_DYN_TEST_WORKERS=N (or ``-n N``) chooses the count anyway, 0 = no workers.
@@ -121,8 +122,11 @@ def pytest_xdist_auto_num_workers(config):
     if config.args_source == pytest.Config.ArgsSource.ARGS:
         return 0
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else os.cpu_count()
-    cpus = min(cpus or 1, MAX_WORKERS)
-    return cpus if cpus > 1 else 0
+    cpus = cpus or 1
+    # One worker more than CPUs: about a third of the suite's wall time is waiting (node
+    # start-ups, DDS discovery, real-time runs, 1 Hz diagnostics), which the extra worker fills
+    # (2 CPUs: 137 s on 2 workers, 110-118 s on 3; docs/testing.md).
+    return min(cpus + 1, MAX_WORKERS) if cpus > 1 else 0
 
 
 @pytest.hookimpl(optionalhook=True)
