@@ -223,17 +223,24 @@ class _Window:
     notes: List[str]
 
 
+def window_start(t_start: float, t_end: float, transient_periods: int,
+                 period: float) -> Tuple[float, List[str]]:
+    """Where the analysis of a segment starts: after the transient (or, for a short segment,
+    after its first half), with the note saying so (full-rate and compact segments alike)."""
+    # Half a period more: a run from phi = 0 has its section points at whole periods, and a
+    # window edge on one of them would make ns-rounded recorded stamps decide its inclusion.
+    t0 = t_start + (transient_periods + 0.5) * period
+    if (t_end - t0) / period >= MIN_PERIODS:
+        return t0, []
+    return t_start + 0.5 * (t_end - t_start), [
+        f'segment too short for a {transient_periods}-period transient: the first half is '
+        'discarded instead']
+
+
 def _analysis_window(run: RunArrays, transient_periods: int, period: float) -> _Window:
     """Drop the transient (or, for a short segment, its first half)."""
     t_end = float(run.t[-1]) if run.t.size else run.t_start
-    notes = []
-    # Half a period more: a run from phi = 0 has its section points at whole periods, and a
-    # window edge on one of them would make ns-rounded recorded stamps decide its inclusion.
-    t0 = run.t_start + (transient_periods + 0.5) * period
-    if (t_end - t0) / period < MIN_PERIODS:
-        t0 = run.t_start + 0.5 * (t_end - run.t_start)
-        notes.append(f'segment too short for a {transient_periods}-period transient: '
-                     f'the first half is discarded instead')
+    t0, notes = window_start(run.t_start, t_end, transient_periods, period)
     win = run.window(t0, math.inf)
     avail = (t_end - float(win.t[0])) / period if win.t.size else 0.0
     return _Window(win, t0, avail, int(math.floor(avail + 1e-9)), notes)

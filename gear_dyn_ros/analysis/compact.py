@@ -265,18 +265,14 @@ def analyze_compact(seg: CompactRun, transient_periods: int = 300,
                     n_max: int = pc.N_MAX, rtol: float = pc.RTOL, atol: float = pc.ATOL,
                     max_ratio: float = 4.0) -> Dict[str, Any]:
     """The report of one compact segment, with the keys of ``analyze.analyze_arrays``."""
-    from .analyze import _classification, _section, MIN_PERIODS, report_head
+    from .analyze import _classification, _section, report_head, window_start
     params = seg.params
     d = derive(params)
     b_c, w_n, period = d.b_c, d.omega_n, d.mesh_period
-    notes: List[str] = ['compact recording: section points, events and DAQ channels; no '
-                        'full-rate samples (no time history or phase plane of delta)']
     t_end = seg.t_end
-    t0 = seg.t_start + (transient_periods + 0.5) * period
-    if (t_end - t0) / period < MIN_PERIODS:
-        t0 = seg.t_start + 0.5 * (t_end - seg.t_start)
-        notes.append(f'segment too short for a {transient_periods}-period transient: the '
-                     'first half is discarded instead')
+    t0, short = window_start(seg.t_start, t_end, transient_periods, period)
+    notes: List[str] = ['compact recording: section points, events and DAQ channels; no '
+                        'full-rate samples (no time history or phase plane of delta)', *short]
     avail = (t_end - t0) / period
     whole = int(math.floor(avail + 1e-9))
     sel = seg.poincare_t >= t0

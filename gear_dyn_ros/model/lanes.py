@@ -2,7 +2,7 @@
 
 Sweeps, bifurcation diagrams, Lyapunov estimates and atlases integrate many trajectories that
 differ in their parameters (and so in omega_h and the step h) but all take the same number of
-steps per mesh period.  Here they advance together: the state is stored as ``(15, L)`` arrays
+steps per mesh period.  Here they advance together: the state is stored as ``(16, L)`` arrays
 (structure of arrays, lane innermost), so the plain RK4 update of all lanes is one loop over
 ``j`` that the compiler vectorises (SIMD across lanes).  Inside, lanes go in blocks of LW = 8
 that keep every per-lane quantity (state, F, trigonometry, coefficients, work rows) in one

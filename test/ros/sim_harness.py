@@ -167,6 +167,20 @@ class Harness:
         self.node.destroy_node()
 
 
+def fast_node(**params: Any):
+    """An in-process SimNode as fast as possible and without its status line, plus ``params``
+    (in order: a ``record_path`` given last starts recording with the others set)."""
+    from gear_dyn_ros.ros.sim_node import SimNode
+    values = {'real_time_factor': 0.0, 'status_period': 0.0, **params}
+    return SimNode(parameter_overrides=[Parameter(k, value=v) for k, v in values.items()])
+
+
+def spin_to(node, t: float) -> None:
+    """Spin an in-process node until its simulation time reaches ``t`` [s]."""
+    while node.simulator.t < t - 1e-9:
+        rclpy.spin_once(node, timeout_sec=0.01)
+
+
 def stamp_ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 

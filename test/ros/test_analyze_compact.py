@@ -15,7 +15,7 @@ import pytest
 from gear_dyn_ros.analysis.analyze import analyze_direct, simulate_arrays
 from gear_dyn_ros.analysis.compact import band_spectrum, compact_segments
 from gear_dyn_ros.recording.reader import RunReader
-from sim_harness import PREFIX, SimProcess, START_TIMEOUT
+from sim_harness import fast_node, PREFIX, SimProcess, spin_to, START_TIMEOUT
 
 STOP = 0.5                                      # simulated s
 ANALYZE_EXE = PREFIX / 'lib' / 'gear_dyn_ros' / 'analyze'
@@ -113,21 +113,15 @@ def test_a_live_change_is_replayed_to_the_recorded_trajectory(tmp_path):
     import rclpy
     from rclpy.parameter import Parameter
     from gear_dyn_ros.analysis.compact import analyze_compact
-    from gear_dyn_ros.ros.sim_node import SimNode
     path = tmp_path / 'change.mcap'
     rclpy.init()
     try:
-        node = SimNode(parameter_overrides=[
-            Parameter('real_time_factor', value=0.0), Parameter('stop_time', value=0.15),
-            Parameter('status_period', value=0.0), Parameter('record_topics', value='compact'),
-            Parameter('record_path', value=str(path))])
+        node = fast_node(stop_time=0.15, record_topics='compact', record_path=str(path))
         try:
-            while node.simulator.t < 0.15 - 1e-9:
-                rclpy.spin_once(node, timeout_sec=0.01)
+            spin_to(node, 0.15)
             assert all(r.successful for r in node.set_parameters(
                 [Parameter('omega_h', value=1.6), Parameter('stop_time', value=0.4)]))
-            while node.simulator.t < 0.4 - 1e-9:
-                rclpy.spin_once(node, timeout_sec=0.01)
+            spin_to(node, 0.4)
         finally:
             node.destroy_node()
     finally:

@@ -4,22 +4,17 @@ from gear_dyn_ros.model import Simulator
 from gear_dyn_ros.model.params import GearParams
 from gear_dyn_ros.recording.reader import RunReader
 from gear_dyn_ros.ros.settings import record_keys
-from gear_dyn_ros.ros.sim_node import SimNode
 import numpy as np
 import pytest
 import rclpy
-from rclpy.parameter import Parameter
+from sim_harness import fast_node, spin_to
 
 
 def _record(tmp_path, choice, events=None):
     path = tmp_path / f'{choice.replace(",", "_")}.mcap'
-    node = SimNode(parameter_overrides=[
-        Parameter('real_time_factor', value=0.0), Parameter('stop_time', value=0.05),
-        Parameter('status_period', value=0.0), Parameter('record_topics', value=choice),
-        Parameter('record_path', value=str(path))])
+    node = fast_node(stop_time=0.05, record_topics=choice, record_path=str(path))
     try:
-        while node.simulator.t < 0.05 - 1e-9:
-            rclpy.spin_once(node, timeout_sec=0.01)
+        spin_to(node, 0.05)
     finally:
         node.destroy_node()
     with RunReader(str(path)) as run:

@@ -26,7 +26,7 @@ from rcl_interfaces.msg import ParameterEvent
 import rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from sim_harness import Harness, SIM_EXE, SimProcess, signal, stamp_ns
+from sim_harness import fast_node, Harness, SIM_EXE, SimProcess, signal, spin_to, stamp_ns
 
 SCENARIO = """\
 name: test_ramp
@@ -377,20 +377,16 @@ timeline:
 
 def test_a_users_change_to_a_scripted_parameter_holds_until_the_scenario_changes_it(tmp_path):
     """In-process node (same router as over DDS): the scenario wins at its next change."""
-    from gear_dyn_ros.ros.sim_node import SimNode
     from rclpy.parameter import Parameter
     path = tmp_path / 'steps.yaml'
     path.write_text(STEPS)
     rclpy.init()
-    node = SimNode(parameter_overrides=[
-        Parameter('real_time_factor', value=0.0), Parameter('status_period', value=0.0),
-        Parameter('scenario', value=str(path)), Parameter('stop_time', value=0.07)])
+    node = fast_node(scenario=str(path), stop_time=0.07)
     seen = []
 
     def run_to(stop):
         node.set_parameters([Parameter('stop_time', value=stop)])
-        while node.simulator.t < stop - 1e-9:
-            rclpy.spin_once(node, timeout_sec=0.01)
+        spin_to(node, stop)
         seen.append(node.get_parameter('omega_h').value)
     try:
         run_to(0.07)
@@ -406,17 +402,11 @@ def test_a_users_change_to_a_scripted_parameter_holds_until_the_scenario_changes
 def test_a_compact_recording_gives_orders_from_the_daq_and_the_tacho(tmp_path):
     """No ~/samples, no ~/joint_states: the DAQ channel on the tacho pulses' angle."""
     from gear_dyn_ros.analysis import nvh_report
-    from gear_dyn_ros.ros.sim_node import SimNode
-    from rclpy.parameter import Parameter
     path = tmp_path / 'compact.mcap'
     rclpy.init()
-    node = SimNode(parameter_overrides=[
-        Parameter('real_time_factor', value=0.0), Parameter('status_period', value=0.0),
-        Parameter('stop_time', value=0.3), Parameter('record_topics', value='compact'),
-        Parameter('record_path', value=str(path))])
+    node = fast_node(stop_time=0.3, record_topics='compact', record_path=str(path))
     try:
-        while node.simulator.t < 0.3 - 1e-9:
-            rclpy.spin_once(node, timeout_sec=0.01)
+        spin_to(node, 0.3)
     finally:
         node.destroy_node()
         rclpy.shutdown()
@@ -445,20 +435,12 @@ timeline:
 
 def test_a_scripted_crack_is_applied_and_reported_as_ground_truth(tmp_path):
     """In-process node: the fault parameters go through the router like any other."""
-    from gear_dyn_ros.model import PARAM_NAMES
-    if 'pinion_fault_severity' not in PARAM_NAMES:
-        pytest.skip('the fault model (branch nvhmodel) is not merged')
-    from gear_dyn_ros.ros.sim_node import SimNode
-    from rclpy.parameter import Parameter
     path = tmp_path / 'crack.yaml'
     path.write_text(CRACK)
     rclpy.init()
-    node = SimNode(parameter_overrides=[
-        Parameter('real_time_factor', value=0.0), Parameter('status_period', value=0.0),
-        Parameter('scenario', value=str(path)), Parameter('stop_time', value=0.08)])
+    node = fast_node(scenario=str(path), stop_time=0.08)
     try:
-        while node.simulator.t < 0.08 - 1e-9:
-            rclpy.spin_once(node, timeout_sec=0.01)
+        spin_to(node, 0.08)
         level, message, values = node._scenario.status()
         severity = node.get_parameter('pinion_fault_severity').value
     finally:
