@@ -24,15 +24,15 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'sim = gear_dyn_ros.ros.sim_node:main',
-            'replay = gear_dyn_ros.ros.replay_node:main',
+            'sim = gear_dyn_ros.ros.node.sim_node:main',
+            'replay = gear_dyn_ros.ros.replay:main',
             'recover = gear_dyn_ros.recording.recover:main',
-            'analyze = gear_dyn_ros.analysis.cli:analyze_main',
-            'bifurcation = gear_dyn_ros.analysis.cli:bifurcation_main',
-            'atlas = gear_dyn_ros.analysis.atlas_cli:main',
-            'reproduce = gear_dyn_ros.analysis.cli:reproduce_main',
-            'describe = gear_dyn_ros.describe:main',
-            'scenario = gear_dyn_ros.scenario_run:main',
+            'analyze = gear_dyn_ros.cli.analysis:analyze_main',
+            'bifurcation = gear_dyn_ros.cli.analysis:bifurcation_main',
+            'atlas = gear_dyn_ros.cli.atlas:main',
+            'reproduce = gear_dyn_ros.cli.analysis:reproduce_main',
+            'describe = gear_dyn_ros.cli.describe:main',
+            'scenario = gear_dyn_ros.scenario.offline:main',
         ],
     },
 )

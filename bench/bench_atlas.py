@@ -23,9 +23,9 @@ import time
 import numba
 import numpy as np
 
-from gear_dyn_ros.analysis.atlas import AtlasSpec, Axis
-from gear_dyn_ros.analysis.atlas_dask import connect, run_atlas
-from gear_dyn_ros.analysis.sweep import point_params, sweep
+from gear_dyn_ros.analysis.explore.atlas import AtlasSpec, Axis
+from gear_dyn_ros.analysis.explore.tiles import connect, run_atlas
+from gear_dyn_ros.analysis.explore.sweep import point_params, sweep
 from gear_dyn_ros.model import GearParams
 from machine import cpu_model
 

@@ -23,9 +23,9 @@ import time
 import numba
 import numpy as np
 
-from gear_dyn_ros.analysis.atlas_dask import connect
-from gear_dyn_ros.analysis.sweep import sweep
-from gear_dyn_ros.analysis.sweep_dask import sweep_on_dask
+from gear_dyn_ros.analysis.explore.tiles import connect
+from gear_dyn_ros.analysis.explore.sweep import sweep
+from gear_dyn_ros.analysis.explore.sweep_dask import sweep_on_dask
 from gear_dyn_ros.model import GearParams
 from bench_atlas import print_extrapolation
 from machine import cpu_model

@@ -28,12 +28,12 @@ from typing import Callable, Dict, List, Tuple
 
 import numpy as np
 
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.model import GearParams, Simulator
 from gear_dyn_ros.recording import cloud_decode
 from gear_dyn_ros.recording.reader import decode_joint_trajectory
 from gear_dyn_ros.recording.writer import McapRecorder
-from gear_dyn_ros.ros import cloud, messages
+from gear_dyn_ros.ros.encoders import cloud, messages
 from machine import cpu_model
 
 CHUNK = 0.01
@@ -105,8 +105,8 @@ class MultiArrayEncoder:
 
 # -- the candidates -----------------------------------------------------------------------
 def make_candidates() -> List[Tuple[str, str, Callable, Callable]]:
-    jt = messages.TrajectoryEncoder(interface.FRAME_GEAR_PAIR, interface.JOINT_NAMES)
-    pc = cloud.CloudEncoder(interface.FRAME_GEAR_PAIR, cloud.BLOCK_LAYOUT)
+    jt = messages.TrajectoryEncoder(contract.FRAME_GEAR_PAIR, contract.JOINT_NAMES)
+    pc = cloud.CloudEncoder(contract.FRAME_GEAR_PAIR, cloud.BLOCK_LAYOUT)
     ma, mat = MultiArrayEncoder(False), MultiArrayEncoder(True)
 
     def jt_encode(s, stamp):
@@ -277,7 +277,7 @@ def bench_streams(sim_seconds: float, folder: str) -> None:
         streams: Dict[str, Tuple[List[bytes], List[int]]] = {}
         for kind in ('f4', 'f8'):
             lay = cloud.daq_layout([(c.name, c.unit) for c in cfg.channels], kind)
-            enc = cloud.CloudEncoder(interface.FRAME_GEAR_PAIR, lay)
+            enc = cloud.CloudEncoder(contract.FRAME_GEAR_PAIR, lay)
             datas, stamps = [], []
             for b in blocks:
                 cols = {'t': b.t}
@@ -288,8 +288,8 @@ def bench_streams(sim_seconds: float, folder: str) -> None:
             streams[f'DAQ {len(daq.channel_names)} ch {kind} at {rate / 1e3:g} kHz'] = (
                 datas, stamps)
         if rate == 51200.0 and m == 8:
-            enc_p = cloud.CloudEncoder(interface.FRAME_GEAR_PAIR, cloud.POINCARE_LAYOUT)
-            enc_e = cloud.CloudEncoder(interface.FRAME_GEAR_PAIR, cloud.EVENT_LAYOUT)
+            enc_p = cloud.CloudEncoder(contract.FRAME_GEAR_PAIR, cloud.POINCARE_LAYOUT)
+            enc_e = cloud.CloudEncoder(contract.FRAME_GEAR_PAIR, cloud.EVENT_LAYOUT)
             st = [int(round(c.t_start * 1e9)) for c in chunks]
             streams['section points'] = (
                 [enc_p.encode(s, cloud.poincare_columns(c.poincare, d.b_c, d.omega_n))

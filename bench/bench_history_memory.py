@@ -5,7 +5,7 @@
 The installed node at the default parameters (chunk_duration 10 ms, real time) with a reliable
 subscriber process on every topic; the subscriber is SIGSTOPped (its DDS threads too: nothing
 is acknowledged), and the node's RSS is sampled once per wall second.  Each KEEP_LAST history
-then fills to its depth and stays there.  Cases: the depths of interface.py (2 s at the
+then fills to its depth and stays there.  Cases: the depths of contract.py (2 s at the
 highest allowed rates: 2 000 per-chunk clouds = 20 s at the default chunk) against the
 depths before (200, by qos_overrides).  The ratio is to the no-subscriber baseline of the
 same run.  Prints the CPU model.
@@ -25,7 +25,7 @@ import time
 
 import psutil
 
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from machine import cpu_model
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,12 +35,12 @@ CHUNK_TOPICS = ('samples', 'poincare', 'events', 'daq')
 SUBSCRIBER = textwrap.dedent('''
     import rclpy, sys, time
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from gear_dyn_ros import interface
+    from gear_dyn_ros import contract
     from gear_dyn_ros.ros.typed_reading import message_class
     rclpy.init()
     node = rclpy.create_node('frozen_reader')
-    for topic, type_name, _ in interface.TOPICS.values():
-        node.create_subscription(message_class(type_name), interface.resolve(topic),
+    for topic, type_name, _ in contract.TOPICS.values():
+        node.create_subscription(message_class(type_name), contract.resolve(topic),
                                  lambda m: None, QoSProfile(
                                      depth=10, reliability=ReliabilityPolicy.RELIABLE),
                                  raw=True)
@@ -89,10 +89,10 @@ def main(argv=None) -> None:
           f'{os.getloadavg()[0]:.1f}, {time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}')
     old = []
     for key in CHUNK_TOPICS:
-        old += ['-p', f'qos_overrides.{interface.absolute(key)}.publisher.depth:=200']
+        old += ['-p', f'qos_overrides.{contract.absolute(key)}.publisher.depth:=200']
     with tempfile.TemporaryDirectory() as folder:
         rows = [run_case('no subscriber', [], args.seconds, False, folder),
-                run_case('frozen reader, depths of interface.py', [], args.seconds, True,
+                run_case('frozen reader, depths of contract.py', [], args.seconds, True,
                          folder),
                 run_case('frozen reader, per-chunk depth 200 (before)', old, args.seconds,
                          True, folder)]

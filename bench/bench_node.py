@@ -15,7 +15,7 @@ What it measures, all in this one run so the ratios compare like with like:
    ``~/samples`` block at 51.2 kHz; both are decoded back (recording/cloud_decode.py) and
    checked to be the same cloud;
 3. the installed node as a process, with a listener process subscribed to every topic of
-   ``interface.TOPICS`` (its DDS readers receive everything; its Python wakes every 0.5 s and
+   ``contract.TOPICS`` (its DDS readers receive everything; its Python wakes every 0.5 s and
    takes what is queued, KEEP_LAST 10), and this process on ``~/samples`` (the end of each
    block, decoded with recording/cloud_decode.py) and ``/diagnostics``:
    - real_time_factor 0: simulated seconds per wall second and node CPU per simulated
@@ -62,19 +62,19 @@ def listen() -> None:
     """
     import rclpy
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from gear_dyn_ros import interface
+    from gear_dyn_ros import contract
     from gear_dyn_ros.ros.typed_reading import message_class
     rclpy.init()
     node = rclpy.create_node('gear_dyn_bench_listener')
-    counts = {k: 0 for k in interface.TOPICS}
-    for key, (topic, type_name, spec) in interface.TOPICS.items():
+    counts = {k: 0 for k in contract.TOPICS}
+    for key, (topic, type_name, spec) in contract.TOPICS.items():
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=(ReliabilityPolicy.RELIABLE if spec[0] == 'reliable'
                                       else ReliabilityPolicy.BEST_EFFORT))
 
         def cb(_data, key=key):
             counts[key] += 1
-        node.create_subscription(message_class(type_name), interface.resolve(topic), cb, qos,
+        node.create_subscription(message_class(type_name), contract.resolve(topic), cb, qos,
                                  raw=True)
     print('ready', flush=True)
     while not select.select([sys.stdin], [], [], 0.5)[0]:
@@ -108,7 +108,7 @@ class _NullSink:
 def bench_inprocess(seconds: float) -> Dict[str, float]:
     """SimNode's chunk work (advance + encode + publish) with no subscriber, and with a sink."""
     import rclpy
-    from gear_dyn_ros.ros.sim_node import SimNode, with_default_params_file
+    from gear_dyn_ros.ros.node.sim_node import SimNode, with_default_params_file
     rclpy.init(args=with_default_params_file(['bench', '--ros-args', '-p', 'paused:=true',
                                               '--log-level', 'warn']))
     node = SimNode()
@@ -129,14 +129,14 @@ def bench_encoding(reps: int) -> Dict[str, float]:
     import numpy as np
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import PointCloud2, PointField
-    from gear_dyn_ros import interface
+    from gear_dyn_ros import contract
     from gear_dyn_ros.model import GearParams, Simulator
-    from gear_dyn_ros.ros import cloud, messages
+    from gear_dyn_ros.ros.encoders import cloud, messages
     s = Simulator(GearParams(), sample_rate=51200.0).advance(0.01).samples
     stamp = int(messages.to_ns(s.t[:1])[0])
     cols = cloud.block_columns(s)
     layout = cloud.BLOCK_LAYOUT
-    enc = cloud.CloudEncoder(interface.FRAME_GEAR_PAIR, layout)
+    enc = cloud.CloudEncoder(contract.FRAME_GEAR_PAIR, layout)
 
     def ours():
         return enc.encode(stamp, cols)
@@ -146,7 +146,7 @@ def bench_encoding(reps: int) -> Dict[str, float]:
         for name in layout.names:
             pts[name] = cols[name]
         msg = PointCloud2()
-        msg.header.frame_id = interface.FRAME_GEAR_PAIR
+        msg.header.frame_id = contract.FRAME_GEAR_PAIR
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 10**9)
         msg.height, msg.width = 1, len(pts)
         msg.fields = [PointField(name=n, offset=o, datatype=cloud.POINT_FIELD_TYPES[k], count=1)
@@ -193,18 +193,18 @@ class NodeUnderTest:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import PointCloud2
-        from gear_dyn_ros import interface
-        self.samples_topic = interface.absolute('samples')
+        from gear_dyn_ros import contract
+        self.samples_topic = contract.absolute('samples')
         self.node = rclpy.create_node('gear_dyn_bench')
         self.client = self.node.create_client(SetParameters,
-                                              interface.NODE + '/set_parameters')
+                                              contract.NODE + '/set_parameters')
         self.last_stamp = 0.0
         self.diags: List = []
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
                          reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(PointCloud2, self.samples_topic, self._block, qos,
                                       raw=True)
-        self.node.create_subscription(DiagnosticArray, interface.TOPICS['diagnostics'][0],
+        self.node.create_subscription(DiagnosticArray, contract.TOPICS['diagnostics'][0],
                                       lambda m: self.diags.append((time.monotonic(), m)), qos)
         assert self.client.wait_for_service(timeout_sec=180.0), 'node did not start'
 

@@ -14,8 +14,8 @@ import time
 
 import numpy as np
 
-from gear_dyn_ros.analysis import condition as cd
-from gear_dyn_ros.analysis import orders as od
+from gear_dyn_ros.analysis.nvh import condition as cd
+from gear_dyn_ros.analysis.nvh import orders as od
 from machine import cpu_model as _cpu
 
 FS = 51200.0

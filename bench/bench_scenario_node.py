@@ -34,7 +34,7 @@ timeline:
 
 
 def run(span: float, scenario: str = '') -> float:
-    from gear_dyn_ros.ros.sim_node import SimNode
+    from gear_dyn_ros.ros.node.sim_node import SimNode
     extra = [Parameter('scenario', value=scenario)] if scenario else \
         [Parameter('omega_h', value=1.0)]
     node = SimNode(parameter_overrides=[

@@ -40,21 +40,21 @@ import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 
-from gear_dyn_ros import interface  # noqa: E402
-from gear_dyn_ros.ros.sim_node import message_class  # noqa: E402
+from gear_dyn_ros import contract  # noqa: E402
+from gear_dyn_ros.ros.node.sim_node import message_class  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
 STUCK_SCRIPT = r'''
 import os, sys, time, rclpy
-from gear_dyn_ros import interface
-from gear_dyn_ros.ros.sim_node import message_class
+from gear_dyn_ros import contract
+from gear_dyn_ros.ros.node.sim_node import message_class
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 rclpy.init()
 nodes = []
 for i in range(int(sys.argv[1])):
     n = rclpy.create_node(f'stuck_reader_{i}')
-    for key, (topic, type_name, _) in interface.TOPICS.items():
-        n.create_subscription(message_class(type_name), interface.resolve(topic),
+    for key, (topic, type_name, _) in contract.TOPICS.items():
+        n.create_subscription(message_class(type_name), contract.resolve(topic),
                               lambda m: None, QoSProfile(depth=10,
                               reliability=ReliabilityPolicy.RELIABLE), raw=True)
     nodes.append(n)
@@ -68,10 +68,10 @@ class Counter:
 
     def __init__(self) -> None:
         self.node = rclpy.create_node('bench_stream_subscriber')
-        self.counts: Dict[str, int] = {k: 0 for k in interface.TOPICS}
+        self.counts: Dict[str, int] = {k: 0 for k in contract.TOPICS}
         self.last_diag: Optional[bytes] = None
-        for key, (topic, type_name, _) in interface.TOPICS.items():
-            self.node.create_subscription(message_class(type_name), interface.resolve(topic),
+        for key, (topic, type_name, _) in contract.TOPICS.items():
+            self.node.create_subscription(message_class(type_name), contract.resolve(topic),
                                           self._cb(key), 10, raw=True)
         self.ex = SingleThreadedExecutor()
         self.ex.add_node(self.node)
@@ -108,13 +108,13 @@ class Counter:
         """Unpause the node once every topic is matched (nothing is sent before that)."""
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter
-        topics = [interface.resolve(t) for t, _, _ in interface.TOPICS.values()]
+        topics = [contract.resolve(t) for t, _, _ in contract.TOPICS.values()]
         end = time.monotonic() + timeout
         while time.monotonic() < end and not all(
                 self.node.count_publishers(t) for t in topics):
             time.sleep(0.1)
         time.sleep(1.0)
-        client = self.node.create_client(SetParameters, interface.NODE + '/set_parameters')
+        client = self.node.create_client(SetParameters, contract.NODE + '/set_parameters')
         assert client.wait_for_service(timeout_sec=60.0)
         future = client.call_async(SetParameters.Request(
             parameters=[Parameter('paused', value=False).to_parameter_msg()]))
@@ -131,7 +131,7 @@ class Counter:
 def run_case(name: str, seconds: float, extra: List[str], subscriber: bool,
              stuck: int = 0) -> dict:
     stop = seconds + 1.0
-    cmd = [sys.executable, '-m', 'gear_dyn_ros.ros.sim_node', '--ros-args',
+    cmd = [sys.executable, '-m', 'gear_dyn_ros.ros.node.sim_node', '--ros-args',
            '-p', f'stop_time:={stop}', '-p', 'status_period:=0.0', '-p', 'paused:=true',
            *extra,
            '--log-level', 'warn']
@@ -167,7 +167,7 @@ def run_case(name: str, seconds: float, extra: List[str], subscriber: bool,
                'rtf': (sim1 - sim0) / max(wall1 - wall0, 1e-9), 'sim_s': sim1}
         if counter is not None:
             got, sent = dict(counter.counts), tot
-            keys = [k for k in interface.TOPICS if k not in ('diagnostics',)]
+            keys = [k for k in contract.TOPICS if k not in ('diagnostics',)]
             out['received'] = sum(got[k] for k in keys)
             out['sent'] = sum(sent.get(k, 0) for k in keys)
             out['lost_by_topic'] = {k: sent.get(k, 0) - got[k] for k in keys

@@ -7,7 +7,7 @@ Run from the repository root with the package environment::
 
 Node mode (default): the installed ``sim`` node runs with its default settings (51.2 kHz,
 real time) and ``record_path`` set, so the recorder runs in the node at default settings; this
-process subscribes to every topic of ``interface.TOPICS`` (raw CDR, the publishers' QoS) and
+process subscribes to every topic of ``contract.TOPICS`` (raw CDR, the publishers' QoS) and
 checks the ``~/samples`` stream block by block.  Reported:
 
 - node RSS over time (psutil, every ``--sample-every`` s) and its slope after a warm-up
@@ -44,7 +44,7 @@ from typing import Any, Dict, List, Optional
 import numpy as np
 import psutil
 
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.recording import cloud_decode
 from gear_dyn_ros.recording.reader import RunReader, SAMPLES_TOPIC
 from gear_dyn_ros.recording.writer import McapRecorder
@@ -105,12 +105,12 @@ class Listener:
         from rclpy.qos import QoSProfile
         from gear_dyn_ros.ros.typed_reading import message_class, qos_profile
         self.node = rclpy.create_node('gear_dyn_soak_listener')
-        self.counts = {key: 0 for key in interface.TOPICS}
+        self.counts = {key: 0 for key in contract.TOPICS}
         self.check = BlockChecker(sample_rate)
         self.heard_blocks: set = set()
-        for key, (topic, type_name, spec) in interface.TOPICS.items():
+        for key, (topic, type_name, spec) in contract.TOPICS.items():
             qos: QoSProfile = qos_profile(spec)
-            self.node.create_subscription(message_class(type_name), interface.resolve(topic),
+            self.node.create_subscription(message_class(type_name), contract.resolve(topic),
                                           lambda data, key=key: self._got(key, data), qos,
                                           raw=True)
 
@@ -253,8 +253,8 @@ def node_like_traffic(sample_rate: float, chunk_s: float) -> List[tuple]:
     """One chunk of the node's topics at default settings: (topic, type, qos, datas, dt)."""
     from gear_dyn_ros.recording import schemas
     n = int(round(sample_rate * chunk_s))
-    header = 8 + 4 + len(interface.FRAME_GEAR_PAIR) + 1
-    names = sum(4 + len(j) + 1 for j in interface.JOINT_NAMES)
+    header = 8 + 4 + len(contract.FRAME_GEAR_PAIR) + 1
+    names = sum(4 + len(j) + 1 for j in contract.JOINT_NAMES)
     block = 4 + header + 8 + names + 4 + n * (4 * (8 + 7 * 8) + 8)
     live = int(round(400.0 * chunk_s))
     # Realistic content, so compression output and allocation sizes are the node's: smooth
@@ -269,8 +269,8 @@ def node_like_traffic(sample_rate: float, chunk_s: float) -> List[tuple]:
         out.append((key, [bytes(size)] * live))
     out.append(('poincare', [bytes(60)] * max(1, int(round(chunk_s * 2000)))))
     out.append(('clock', [bytes(12)]))
-    return [(interface.resolve(interface.TOPICS[k][0]), interface.TOPICS[k][1],
-             schemas.qos_from_tuple(interface.TOPICS[k][2]), datas) for k, datas in out]
+    return [(contract.resolve(contract.TOPICS[k][0]), contract.TOPICS[k][1],
+             schemas.qos_from_tuple(contract.TOPICS[k][2]), datas) for k, datas in out]
 
 
 def soak_recorder(args: argparse.Namespace) -> Dict[str, Any]:

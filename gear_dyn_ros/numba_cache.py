@@ -1,9 +1,10 @@
 """numba's on-disk cache keyed on the package's jitted sources.
 
 numba stamps a cache entry with the source of the file that holds the decorated function and
-nothing else.  ``analysis/stepper.py``, ``lyapunov.py`` and ``sweep.py`` inline the kernel of
-``model/kernel.py``, so after a change to the kernel (or an upgrade: colcon and pip keep source
-modification times) those entries still held the old kernel.  Here the cache directory is
+nothing else.  ``dynamics/stepper.py``, ``dynamics/lyapunov.py`` and
+``analysis/explore/sweep.py`` inline the kernel of ``model/kernel.py``, so after a change to
+the kernel (or an upgrade: colcon and pip keep source modification times) those entries still
+held the old kernel.  Here the cache directory is
 ``<base>/<hash>``, the hash covering every package module that jit-compiles and every package
 module those import, so that any change to compiled code lands in a fresh directory.
 

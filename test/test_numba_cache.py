@@ -99,8 +99,9 @@ def _edit_keeping_mtime(path: Path, old: str, new: str) -> None:
 def test_hash_covers_the_jitted_sources_and_what_they_import(package_copy):
     pkg = package_copy / 'gear_dyn_ros'
     names = set(numba_cache.jitted_sources(pkg))
-    assert {'model/kernel.py', 'model/lanes.py', 'analysis/stepper.py', 'analysis/points.py',
-            'analysis/lyapunov.py', 'model/params.py', 'model/derived.py'} <= names
+    assert {'model/kernel.py', 'model/lanes.py', 'dynamics/stepper.py',
+            'analysis/explore/points.py', 'dynamics/lyapunov.py', 'model/params.py',
+            'model/derived.py'} <= names
     assert not any(n.startswith(('ros/', 'recording/')) for n in names), names
     h0 = numba_cache.sources_hash(pkg)
     # A module the jitted code does not import: same cache (no needless recompilation).

@@ -22,9 +22,9 @@ def main() -> int:
         return 2
     import rclpy
     from rclpy.parameter import Parameter
-    from gear_dyn_ros.analysis import nvh_report as nvh
+    from gear_dyn_ros.analysis.nvh import report as nvh
     from gear_dyn_ros.recording.reader import RunReader
-    from gear_dyn_ros.ros.sim_node import SimNode
+    from gear_dyn_ros.ros.node.sim_node import SimNode
     span = float(sys.argv[1]) if len(sys.argv) > 1 else 5.5
     folder = sys.argv[2] if len(sys.argv) > 2 else tempfile.mkdtemp()
     path = os.path.join(folder, 'crack.mcap')

@@ -39,6 +39,8 @@ import math
 import numba as nb
 import numpy as np
 
+from ..contract.events import (BACK_IMPACT, BACK_RELEASE, BEARING_CONTACT,  # noqa: F401
+                               BEARING_RELEASE, DRIVE_CONTACT_LOSS, DRIVE_IMPACT)
 from .faults import cycle_terms, HEALTHY, mesh_terms, runout_force
 from .layout import (C_EVENTS, C_NEXT_SAMPLE, C_POINCARE, C_SAMPLES, C_STATUS, C_STEPS, D,
                      E_CHANNEL, E_KIND, E_POSITION, E_TAU, E_VELOCITY, EVENT_ROW, MESH, N_CHANNELS,
@@ -51,13 +53,6 @@ __all__ = ['EVENT_ROW', 'N_STATE', 'ROW', 'Carry', 'Outputs', 'Run', 'integrate'
 
 TWO_PI = 2.0 * math.pi
 
-# Event kinds.  Mesh (channel 0): crossings of D = +b and D = -b.
-DRIVE_CONTACT_LOSS = 0      # D falls through +b: drive-side teeth separate
-DRIVE_IMPACT = 1            # D rises through +b: drive-side re-contact (tooth impact)
-BACK_IMPACT = 2             # D falls through -b: back-side impact
-BACK_RELEASE = 3            # D rises through -b: back-side contact ends
-BEARING_CONTACT = 4         # |X| grows through its clearance (channels 1..6 = x1..z2)
-BEARING_RELEASE = 5         # |X| shrinks back into its clearance
 N_KINDS = 6
 
 # No fast-math: with 'contract'/'reassoc' LLVM may fuse or reorder operations differently

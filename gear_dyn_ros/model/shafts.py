@@ -21,13 +21,11 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from ..contract.events import GEAR_TACHO, PINION_TACHO, TACHO_KINDS  # noqa: F401
+
 PINION_TEETH, GEAR_TEETH = 8, 41          # z1, z2 (Table 1)
 TEETH = (PINION_TEETH, GEAR_TEETH)
 SHAFT_NAMES = ('pinion', 'gear')
-# Event kinds after the kernel's contact kinds (model.KIND_NAMES): one pulse per revolution.
-PINION_TACHO = 6
-GEAR_TACHO = 7
-TACHO_KINDS = (PINION_TACHO, GEAR_TACHO)
 TWO_PI = 2.0 * math.pi
 
 

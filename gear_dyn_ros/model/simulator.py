@@ -14,26 +14,15 @@ from typing import Optional
 
 import numpy as np
 
-from . import kernel, shafts
+from . import kernel
 from .derived import Derived, derive, pack, static_equilibrium
 from .faults import GEAR_TEETH, PINION_TEETH, stiffness_factor
 from .layout import (C_EVENTS, C_NEXT_SAMPLE, C_POINCARE, C_SAMPLES, C_STATUS, C_STEPS, D,
                      E_CHANNEL, E_KIND, E_POSITION, E_TAU, E_VELOCITY, EVENT_ROW, MESH, N_COORD,
                      N_COUNTS, N_STATE, PHI, R_ACC, R_MESH, R_STATE, R_TAU, ROW, T_VALID, VEL)
 from .params import GearParams, STRUCTURAL
+from ..contract.events import CHANNEL_NAMES, KIND_NAMES  # noqa: F401 (re-exported)
 
-KIND_NAMES = {
-    kernel.DRIVE_CONTACT_LOSS: 'drive_contact_loss',
-    kernel.DRIVE_IMPACT: 'drive_impact',
-    kernel.BACK_IMPACT: 'back_impact',
-    kernel.BACK_RELEASE: 'back_release',
-    kernel.BEARING_CONTACT: 'bearing_contact',
-    kernel.BEARING_RELEASE: 'bearing_release',
-    # not from the kernel: the node's once-per-revolution pulses (model/shafts.py)
-    shafts.PINION_TACHO: 'pinion_tacho',
-    shafts.GEAR_TACHO: 'gear_tacho',
-}
-CHANNEL_NAMES = ('mesh', 'pinion_x', 'pinion_y', 'pinion_z', 'gear_x', 'gear_y', 'gear_z')
 COORD_NAMES = ('X1', 'Y1', 'Z1', 'X2', 'Y2', 'Z2', 'D')
 DEFAULT_LIMIT = 1.0e3     # |state| bound in b_c units (1 cm at b_c = 10 um): beyond = diverged
 

@@ -27,22 +27,21 @@ import numpy as np
 import zstandard
 
 from . import cdr, cloud_decode, schemas
-from .. import interface
+from .. import contract
 
 MAGIC = b'\x89MCAP0\r\n'
-SAMPLES_TOPIC = interface.resolve(interface.TOPICS['samples'][0])
-POINCARE_TOPIC = interface.resolve(interface.TOPICS['poincare'][0])
-EVENTS_TOPIC = interface.resolve(interface.TOPICS['events'][0])
-DAQ_TOPIC = interface.resolve(interface.TOPICS['daq'][0])
-OLD_DAQ_TOPICS = {interface.resolve(k): v for k, v in interface.OLD_DAQ_TOPICS.items()}
-IMPACTS_TOPIC = interface.resolve(interface.OLD_IMPACTS_TOPIC)    # files before the clouds
-POINTCLOUD2 = interface.POINTCLOUD2
-# uint8 codes of the ~/events cloud (model.KIND_NAMES, model.CHANNEL_NAMES), as names
-KIND_NAMES = ('drive_contact_loss', 'drive_impact', 'back_impact', 'back_release',
-              'bearing_contact', 'bearing_release', 'pinion_tacho', 'gear_tacho')
-CHANNEL_NAMES = ('mesh',) + interface.JOINT_NAMES[1:]
-PARAMETERS_RECORD = interface.PARAMETERS_RECORD
-PARAMETER_EVENTS = interface.PARAMETER_EVENTS
+SAMPLES_TOPIC = contract.resolve(contract.TOPICS['samples'][0])
+POINCARE_TOPIC = contract.resolve(contract.TOPICS['poincare'][0])
+EVENTS_TOPIC = contract.resolve(contract.TOPICS['events'][0])
+DAQ_TOPIC = contract.resolve(contract.TOPICS['daq'][0])
+OLD_DAQ_TOPICS = {contract.resolve(k): v for k, v in contract.OLD_DAQ_TOPICS.items()}
+IMPACTS_TOPIC = contract.resolve(contract.OLD_IMPACTS_TOPIC)    # files before the clouds
+POINTCLOUD2 = contract.POINTCLOUD2
+# uint8 codes of the ~/events cloud (contract/events.py), as names indexed by code
+KIND_NAMES = tuple(contract.KIND_NAMES[k] for k in range(len(contract.KIND_NAMES)))
+CHANNEL_NAMES = contract.CHANNEL_NAMES
+PARAMETERS_RECORD = contract.PARAMETERS_RECORD
+PARAMETER_EVENTS = contract.PARAMETER_EVENTS
 RECORD_SIZE_LIMIT = 1 << 30         # a length field beyond this is damage, not data
 _FOOTER_LEN = 1 + 8 + 8 + 8 + 4
 
@@ -53,7 +52,7 @@ class McapReadError(Exception):
 
 @dataclass
 class SampleArrays:
-    """Full-rate samples; columns of the (n, 7) arrays follow interface.JOINT_NAMES."""
+    """Full-rate samples; columns of the (n, 7) arrays follow contract.JOINT_NAMES."""
 
     t: np.ndarray
     delta: np.ndarray
@@ -619,7 +618,7 @@ class RunReader:
             if t_ns.shape[0]:
                 ts.append(t_ns)
                 vals.append(v)
-        k = len(names) if names else len(interface.JOINT_NAMES)
+        k = len(names) if names else len(contract.JOINT_NAMES)
         if ts:
             if len({v.shape[2] for v in vals}) != 1:
                 raise McapReadError(f'{self.path}: {topic} blocks differ in joint count')
@@ -693,7 +692,7 @@ class RunReader:
 
     def events(self, topic: Optional[str] = None) -> EventArrays:
         """Contact events: the ~/events PointCloud2 (codes turned into names), or in older
-        files ~/impacts (DiagnosticArray, one status per event, values interface.EVENT_KEYS)."""
+        files ~/impacts (DiagnosticArray, one status per event, values contract.EVENT_KEYS)."""
         if topic is None:
             topic = EVENTS_TOPIC if EVENTS_TOPIC in self.topics else IMPACTS_TOPIC
         cols = self._clouds(topic)
@@ -728,7 +727,7 @@ class RunReader:
         return EventArrays(t=arr(t), kind=arr(kind, str), channel=arr(chan, str),
                            velocity=arr(vel), position=arr(pos), delta=arr(dl))
 
-    def parameter_changes(self, node: Optional[str] = '/' + interface.NODE_NAME
+    def parameter_changes(self, node: Optional[str] = '/' + contract.NODE_NAME
                           ) -> List[Tuple[float, Dict[str, Any]]]:
         """[(t_s, {name: value})] from /parameter_events (changed and new parameters)."""
         out = []
@@ -767,13 +766,13 @@ class RunReader:
 
 
 def _block_arrays(path: str, topic: str, c: Dict[str, np.ndarray]) -> SampleArrays:
-    """BLOCK_LAYOUT columns -> SampleArrays (positions etc. in interface.JOINT_NAMES order)."""
+    """BLOCK_LAYOUT columns -> SampleArrays (positions etc. in contract.JOINT_NAMES order)."""
     if not c:
         z = np.empty(0)
-        e = np.empty((0, len(interface.JOINT_NAMES)))
+        e = np.empty((0, len(contract.JOINT_NAMES)))
         return SampleArrays(t=z, delta=z, delta_dot=z, delta_ddot=z, mesh_force=z,
                             positions=e, velocities=e, accelerations=e, effort=e,
-                            joint_names=interface.JOINT_NAMES)
+                            joint_names=contract.JOINT_NAMES)
     axes = ('x1', 'y1', 'z1', 'x2', 'y2', 'z2')
     try:
         pos = np.column_stack([c['delta']] + [c[a] for a in axes])
@@ -787,7 +786,7 @@ def _block_arrays(path: str, topic: str, c: Dict[str, np.ndarray]) -> SampleArra
     return SampleArrays(t=t, delta=pos[:, 0].copy(), delta_dot=vel[:, 0].copy(),
                         delta_ddot=acc[:, 0].copy(), mesh_force=force, positions=pos,
                         velocities=vel, accelerations=acc, effort=effort,
-                        joint_names=interface.JOINT_NAMES)
+                        joint_names=contract.JOINT_NAMES)
 
 
 def _event_arrays(path: str, topic: str, c: Dict[str, np.ndarray]) -> EventArrays:

@@ -36,13 +36,13 @@ from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Metadata
 import zstandard
 
 from . import schemas
-from .. import interface
+from .. import contract
 
 MAGIC = b'\x89MCAP0\r\n'
 LIBRARY = 'gear_dyn_ros recorder (MCAP, rosbag2 ros2 profile)'
 COMPRESSIONS = ('zstd', 'lz4', 'none')
-PARAMETER_EVENTS = interface.PARAMETER_EVENTS
-PARAMETER_EVENT_TYPE = interface.PARAMETER_EVENT_TYPE
+PARAMETER_EVENTS = contract.PARAMETER_EVENTS
+PARAMETER_EVENT_TYPE = contract.PARAMETER_EVENT_TYPE
 SPOOL_RAM = 1 << 20          # chunk index bytes kept in RAM before the spool moves to disk
 
 _MSG_HEAD = struct.Struct('<BQHIQQ')            # opcode, length, channel, sequence, log, pub
@@ -142,7 +142,7 @@ class McapRecorder:
     def __init__(self, target: Union[str, os.PathLike, BinaryIO], compression: str = 'zstd',
                  flush_interval: float = 1.0, chunk_size: int = 1 << 20,
                  on_error: Optional[Callable[[str], None]] = None, fsync: bool = True,
-                 parameter_node: str = '/' + interface.NODE_NAME, zstd_level: int = 1) -> None:
+                 parameter_node: str = '/' + contract.NODE_NAME, zstd_level: int = 1) -> None:
         if compression not in COMPRESSIONS:
             raise ValueError(f'compression must be one of {COMPRESSIONS}, got {compression!r}')
         if not flush_interval > 0.0:

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from .. import interface
+from .. import contract
 from ..model import GearParams, pinion_torque, spec
 from ..model.spec import param
 from ..recording.writer import COMPRESSIONS
@@ -38,14 +38,14 @@ class NodeSettings:
     live_rate: float = param(400.0, 'Hz', 'rate of the live streams (mesh_state, mesh_force, '
                              '*_accel), decimated from sample_rate through a zero-phase '
                              'anti-alias FIR (flat to 0.45 live_rate, -100 dB above live_rate/2)'
-                             '; 0 = off', lo=0.0, hi=interface.MAX_LIVE_RATE,
+                             '; 0 = off', lo=0.0, hi=contract.MAX_LIVE_RATE,
                              note=f'sample_rate / live_rate must be an integer in [2, '
                                   f'{MAX_LIVE_RATIO}]')
     clock_rate: float = param(100.0, 'Hz', 'rate of /clock ticks, in simulation time', lo=1.0,
-                              hi=interface.MAX_CLOCK_RATE)
+                              hi=contract.MAX_CLOCK_RATE)
     chunk_duration: float = param(0.01, 's', 'simulation time integrated per step of the node '
                                   f'(one block; a longer one is sent as blocks of at most '
-                                  f'{MAX_BLOCK_POINTS} samples)', lo=interface.MIN_CHUNK_DURATION,
+                                  f'{MAX_BLOCK_POINTS} samples)', lo=contract.MIN_CHUNK_DURATION,
                                   hi=1.0, note='the lower bound is the node timer\'s 1 ms: '
                                   'shorter chunks would not lower the latency, only multiply '
                                   'the messages')
@@ -139,7 +139,7 @@ def _is_power_of_two(n: int) -> bool:
 
 def _check_rates(s: NodeSettings) -> None:
     """The rate relations the bounds cannot say (one grid, integer ratios)."""
-    from ..ros.frames import check_prefix
+    from .encoders.frames import check_prefix
     if not _is_power_of_two(s.daq_oversampling):
         raise ValueError(f'daq_oversampling: {s.daq_oversampling} is not a power of two')
     ratio = s.fine_rate / s.sample_rate
@@ -163,18 +163,18 @@ def _check_rates(s: NodeSettings) -> None:
 
 def record_keys(value: str) -> frozenset:
     """``record_topics`` -> the TOPICS keys (plus tf_static, parameter_events, spectrum)."""
-    known = set(interface.RECORD_PRESETS['all'])
+    known = set(contract.RECORD_PRESETS['all'])
     keys = set()
     for item in (x.strip() for x in value.split(',')):
         if not item:
             continue
-        if item in interface.RECORD_PRESETS:
-            keys |= set(interface.RECORD_PRESETS[item])
+        if item in contract.RECORD_PRESETS:
+            keys |= set(contract.RECORD_PRESETS[item])
         elif item in known:
             keys.add(item)
         else:
             raise ValueError(f'record_topics: unknown {item!r}; use presets '
-                             f'{sorted(interface.RECORD_PRESETS)} or topic keys {sorted(known)}')
+                             f'{sorted(contract.RECORD_PRESETS)} or topic keys {sorted(known)}')
     if not keys:
         raise ValueError('record_topics: empty (use record_path = \'\' to record nothing)')
     return frozenset(keys)

@@ -6,11 +6,11 @@ import os
 import numpy as np
 import pytest
 
-from gear_dyn_ros.analysis import atlas_cli
-from gear_dyn_ros.analysis.atlas import (AtlasSpec, Axis, check_memory, REGIME_DOUBLE,
-                                         REGIME_SINGLE, run_tile)
-from gear_dyn_ros.analysis.atlas_dask import SchedulerUnreachable, connect
-from gear_dyn_ros.analysis.sweep import point_params, sweep
+from gear_dyn_ros.cli import atlas as atlas_cli
+from gear_dyn_ros.analysis.explore.atlas import (AtlasSpec, Axis, check_memory, REGIME_DOUBLE,
+                                                 REGIME_SINGLE, run_tile)
+from gear_dyn_ros.analysis.explore.tiles import SchedulerUnreachable, connect
+from gear_dyn_ros.analysis.explore.sweep import point_params, sweep
 from gear_dyn_ros.model import GearParams
 
 BASE = GearParams()

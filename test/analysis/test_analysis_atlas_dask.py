@@ -19,7 +19,7 @@ GRID = ['--x', 'omega_h:1.0:1.7:16', '--y', 'f_m:0.05:0.2:8', '--transient', '25
 
 
 def _atlas(out, *extra, wait=True):
-    cmd = [sys.executable, '-m', 'gear_dyn_ros.analysis.atlas_cli', *GRID, '--out', str(out),
+    cmd = [sys.executable, '-m', 'gear_dyn_ros.cli.atlas', *GRID, '--out', str(out),
            *extra]
     if not wait:
         return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

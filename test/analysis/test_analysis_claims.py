@@ -12,9 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from gear_dyn_ros.analysis import classify as cl
-from gear_dyn_ros.analysis import report as rp
-from gear_dyn_ros.analysis.sweep import SweepResult
+from gear_dyn_ros.dynamics import classify as cl
+from gear_dyn_ros.analysis import reproduce as rp
+from gear_dyn_ros.analysis.explore.sweep import SweepResult
 
 STEP = 0.01
 W = np.round(0.2 + STEP * np.arange(211), 10)           # 0.2 .. 2.3

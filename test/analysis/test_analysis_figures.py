@@ -11,8 +11,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from gear_dyn_ros.analysis import figures
-from gear_dyn_ros.analysis.analyze import analyze_arrays, simulate_arrays
+from gear_dyn_ros.analysis.plots import figures
+from gear_dyn_ros.analysis.run.analyze import analyze_arrays, simulate_arrays
 from gear_dyn_ros.model import GearParams
 from gear_dyn_ros.model.derived import derive
 

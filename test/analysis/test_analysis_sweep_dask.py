@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-from gear_dyn_ros.analysis.atlas_dask import connect, tile_path
-from gear_dyn_ros.analysis.sweep import sweep
-from gear_dyn_ros.analysis.sweep_dask import sweep_on_dask
+from gear_dyn_ros.analysis.explore.tiles import connect, tile_path
+from gear_dyn_ros.analysis.explore.sweep import sweep
+from gear_dyn_ros.analysis.explore.sweep_dask import sweep_on_dask
 from gear_dyn_ros.model import GearParams
 
 pytestmark = pytest.mark.slow   # a Dask cluster, five sweeps and two bifurcation runs
@@ -83,7 +83,7 @@ def test_bifurcation_cli_on_workers_writes_the_serial_files(tmp_path):
 
     def run(out, *extra):
         r = subprocess.run([sys.executable, '-c',
-                            'import sys; from gear_dyn_ros.analysis.cli import '
+                            'import sys; from gear_dyn_ros.cli.analysis import '
                             'bifurcation_main as m; sys.exit(m(sys.argv[1:]))',
                             *common, '--out', str(out), *extra],
                            capture_output=True, text=True, timeout=600)

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from gear_dyn_ros.analysis import condition as cd
-from gear_dyn_ros.analysis import orders as od
+from gear_dyn_ros.analysis.nvh import condition as cd
+from gear_dyn_ros.analysis.nvh import orders as od
 
 Z1, Z2 = 8, 41
 SPR = 256                       # TSA samples per pinion revolution

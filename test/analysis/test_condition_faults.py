@@ -10,9 +10,9 @@
 import numpy as np
 import pytest
 
-from gear_dyn_ros.analysis import condition as cd
-from gear_dyn_ros.analysis import orders as od
-from gear_dyn_ros.analysis.spectrum import amplitude_spectrum
+from gear_dyn_ros.analysis.nvh import condition as cd
+from gear_dyn_ros.analysis.nvh import orders as od
+from gear_dyn_ros.dynamics.spectrum import amplitude_spectrum
 from gear_dyn_ros.model import GearParams, Simulator
 
 FS = 51200.0

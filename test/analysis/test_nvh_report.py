@@ -6,11 +6,11 @@ import json
 import math
 import os
 
-from gear_dyn_ros.analysis import condition, nvh_report
-from gear_dyn_ros.analysis.spectrum import amplitude_spectrum
+from gear_dyn_ros.analysis.nvh import condition, report as nvh_report
+from gear_dyn_ros.dynamics.spectrum import amplitude_spectrum
 from gear_dyn_ros.model import GearParams, Simulator
 from gear_dyn_ros.model.shafts import PhaseTracker
-from gear_dyn_ros.scenario import Scenario
+from gear_dyn_ros.scenario.format import Scenario
 import numpy as np
 import pytest
 
@@ -109,7 +109,7 @@ FIXTURE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 def test_a_recording_without_shaft_angles_skips_the_nvh_part_only(tmp_path, capsys):
-    from gear_dyn_ros.analysis.cli import analyze_main
+    from gear_dyn_ros.cli.analysis import analyze_main
     assert analyze_main([FIXTURE, '--nvh-only', '--out', str(tmp_path)]) == 2
     assert 'neither ~/joint_states nor tacho pulses' in capsys.readouterr().err
     assert analyze_main([FIXTURE, '--lyapunov-periods', '0', '--out', str(tmp_path)]) == 0

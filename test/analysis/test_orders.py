@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gear_dyn_ros.analysis import orders as od
+from gear_dyn_ros.analysis.nvh import orders as od
 
 Z1, Z2 = 8, 41                  # Table 1 of the paper
 FS = 51200.0                    # accelerometer rate [Hz]

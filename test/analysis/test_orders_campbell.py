@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gear_dyn_ros.analysis.campbell import campbell_png, waterfall
+from gear_dyn_ros.analysis.nvh.campbell import campbell_png, waterfall
 
 FS = 51200.0
 HZ_PER_OMEGA_H = 46396.39 / (2 * math.pi)      # omega_n / 2 pi of Table 1 [Hz]

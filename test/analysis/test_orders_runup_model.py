@@ -13,10 +13,10 @@ import os
 import numpy as np
 import pytest
 
-from gear_dyn_ros.analysis.campbell import campbell_png, waterfall
+from gear_dyn_ros.analysis.nvh.campbell import campbell_png, waterfall
 from gear_dyn_ros.model import GearParams, Simulator
-from gear_dyn_ros.scenario import Scenario
-from gear_dyn_ros.scenario_run import run_scenario
+from gear_dyn_ros.scenario.format import Scenario
+from gear_dyn_ros.scenario.offline import run_scenario
 
 FS = 51200.0
 RUN_UP = """\

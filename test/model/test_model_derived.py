@@ -7,7 +7,7 @@ import pytest
 
 from gear_dyn_ros.model import (derive, describe, f_m_from_torque, GearParams, pinion_torque,
                                 static_equilibrium)
-from gear_dyn_ros.params_file import load_gear_params, default_params_file
+from gear_dyn_ros.model.params_file import load_gear_params, default_params_file
 
 
 def test_paper_values():

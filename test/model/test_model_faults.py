@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from gear_dyn_ros.analysis import orders
+from gear_dyn_ros.analysis.nvh import orders
 from gear_dyn_ros.model import GearParams, Simulator
 from gear_dyn_ros.model.derived import lane_table
 

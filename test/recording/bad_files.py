@@ -16,7 +16,7 @@ from typing import Callable, Dict
 
 from mcap.writer import Writer
 
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.recording import schemas
 from gear_dyn_ros.recording.writer import MAGIC, McapRecorder
 
@@ -37,7 +37,7 @@ def _foreign(profile: str, schema_encoding: str, schema: bytes, encoding: str,
     w = Writer(buf)
     w.start(profile=profile, library='bad_files')
     sid = w.register_schema('std_msgs/String', schema_encoding, schema)
-    for topic in (interface.resolve(interface.TOPICS['samples'][0]), '/chatter'):
+    for topic in (contract.resolve(contract.TOPICS['samples'][0]), '/chatter'):
         cid = w.register_channel(topic, encoding, sid)
         for i in range(5):
             w.add_message(cid, log_time=i * 1_000_000, data=payload, publish_time=i)
@@ -112,14 +112,14 @@ def small_recording(steps: int = 6) -> bytes:
     from rclpy.serialization import serialize_message
     buf = io.BytesIO()
     rec = McapRecorder(buf, chunk_size=4096, fsync=False)
-    rec.add_metadata(interface.PARAMETERS_RECORD, {'omega_h': '1.0', 'sample_rate': '8192.0'})
+    rec.add_metadata(contract.PARAMETERS_RECORD, {'omega_h': '1.0', 'sample_rate': '8192.0'})
     for step in range(steps):
         for key, msg in make_messages(step):
-            topic, type_name, qos = interface.TOPICS[key]
-            rec.write(interface.resolve(topic), type_name, schemas.qos_from_tuple(qos),
+            topic, type_name, qos = contract.TOPICS[key]
+            rec.write(contract.resolve(topic), type_name, schemas.qos_from_tuple(qos),
                       serialize_message(msg), step * 1_000_000)
         if step == steps // 2:
-            rec.write(interface.PARAMETER_EVENTS, interface.PARAMETER_EVENT_TYPE,
+            rec.write(contract.PARAMETER_EVENTS, contract.PARAMETER_EVENT_TYPE,
                       schemas.Qos(depth=1000), parameter_event(step * 1_000_000), step * 1_000_000)
     rec.close()
     return buf.getvalue()
@@ -132,7 +132,7 @@ def parameter_event(t_ns: int, value: float = 1.6) -> bytes:
     from rclpy.parameter import Parameter
     from rclpy.serialization import serialize_message
     msg = ParameterEvent(stamp=Time(sec=t_ns // 10**9, nanosec=t_ns % 10**9),
-                         node='/' + interface.NODE_NAME,
+                         node='/' + contract.NODE_NAME,
                          changed_parameters=[Parameter('omega_h', value=value)
                                              .to_parameter_msg()])
     return serialize_message(msg)

@@ -24,10 +24,10 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_parameter_events, QoSProfile
 from rclpy.serialization import serialize_message
 
-from gear_dyn_ros import interface
-from gear_dyn_ros.ros import cloud
-from gear_dyn_ros.ros.cloud import POINT_FIELD_TYPES
-from gear_dyn_ros.ros.messages import encode_parameter_event
+from gear_dyn_ros import contract
+from gear_dyn_ros.ros.encoders import cloud
+from gear_dyn_ros.ros.encoders.cloud import POINT_FIELD_TYPES
+from gear_dyn_ros.ros.encoders.messages import encode_parameter_event
 from gear_dyn_ros.ros.typed_reading import message_class, qos_profile
 
 POINTS = 64          # samples per full-rate block (PointCloud2)
@@ -36,7 +36,7 @@ STEP_NS = POINTS * DT_NS
 
 
 def _qos(key: str) -> QoSProfile:
-    return qos_profile(interface.TOPICS[key][2])
+    return qos_profile(contract.TOPICS[key][2])
 
 
 def _cloud(stamp, frame: str, layout, columns: Dict[str, Any]):
@@ -68,12 +68,12 @@ def make_messages(step: int) -> List[tuple]:
     k = step * POINTS + np.arange(POINTS)
     block = {name: 1e-6 * (k + j) for j, name in enumerate(cloud.BLOCK_LAYOUT.names)}
     block['t'] = (t0 + np.arange(POINTS) * DT_NS) * 1e-9
-    out = [('samples', _cloud(stamp, interface.FRAME_GEAR_PAIR, cloud.BLOCK_LAYOUT, block))]
-    out.append(('poincare', _cloud(stamp, interface.FRAME_GEAR_PAIR, cloud.POINCARE_LAYOUT, {
+    out = [('samples', _cloud(stamp, contract.FRAME_GEAR_PAIR, cloud.BLOCK_LAYOUT, block))]
+    out.append(('poincare', _cloud(stamp, contract.FRAME_GEAR_PAIR, cloud.POINCARE_LAYOUT, {
         'x': [0.1 * step], 'y': [-0.1 * step], 'z': [0.0], 't': [t0 * 1e-9],
         'delta': [1e-6 * step], 'delta_dot': [-1e-3 * step], 'mesh_force': [10.0 * step]})))
     n_ev = 1 if step % 3 == 0 else 0
-    out.append(('events', _cloud(stamp, interface.FRAME_GEAR_PAIR, cloud.EVENT_LAYOUT, {
+    out.append(('events', _cloud(stamp, contract.FRAME_GEAR_PAIR, cloud.EVENT_LAYOUT, {
         't': [t0 * 1e-9] * n_ev, 'velocity': [-0.01 * step] * n_ev, 'position': [1e-5] * n_ev,
         'delta': [1e-5] * n_ev, 'kind': [1] * n_ev, 'channel': [0] * n_ev})))
     out.append(('clock', Clock(clock=stamp)))
@@ -89,14 +89,14 @@ def make_messages(step: int) -> List[tuple]:
 class FakeGearSource(Node):
     """Publishes serialized bytes and hands the same bytes to every sink (like the sim node)."""
 
-    def __init__(self, name: str = interface.NODE_NAME, **kwargs: Any) -> None:
+    def __init__(self, name: str = contract.NODE_NAME, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
         self._sinks: List[Callable] = []
         self.declare_parameter('omega_h', 1.0)
         self.declare_parameter('f_m', 0.1)
         self.add_post_set_parameters_callback(self._changed)
         self.pubs: Dict[str, Any] = {}
-        for key, (topic, type_name, qos) in interface.TOPICS.items():
+        for key, (topic, type_name, qos) in contract.TOPICS.items():
             cls = message_class(type_name)
             self.pubs[key] = (self.create_publisher(cls, topic, _qos(key)), type_name)
         self.step_count = 0
@@ -125,7 +125,7 @@ class FakeGearSource(Node):
                                           changed=[(p.name, p.type_.value, p.value)
                                                    for p in model])
             for sink in list(self._sinks):
-                sink.write_many(interface.PARAMETER_EVENTS, interface.PARAMETER_EVENT_TYPE,
+                sink.write_many(contract.PARAMETER_EVENTS, contract.PARAMETER_EVENT_TYPE,
                                 qos_profile_parameter_events, [data], [self.sim_time_ns()])
 
     def destroy_node(self) -> None:
@@ -153,7 +153,7 @@ def _child(argv: List[str]) -> None:
     import argparse
     import resource
     import signal
-    from gear_dyn_ros.ros.recording_control import RecordingControl
+    from gear_dyn_ros.ros.node.recording_control import RecordingControl
     ap = argparse.ArgumentParser()
     ap.add_argument('out')
     ap.add_argument('--flush', type=float, default=0.2)

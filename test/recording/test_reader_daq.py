@@ -2,7 +2,7 @@
 
 from gear_dyn_ros.recording.reader import RunReader
 from gear_dyn_ros.recording.writer import McapRecorder
-from gear_dyn_ros.ros import cloud
+from gear_dyn_ros.ros.encoders import cloud
 import numpy as np
 import pytest
 

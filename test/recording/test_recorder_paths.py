@@ -93,7 +93,7 @@ def test_idle_chunk_is_flushed_after_the_interval_and_not_before(tmp_path):
 def test_live_change_of_the_flush_interval_reaches_the_recorder(tmp_path):
     import rclpy
     from rclpy.context import Context
-    from gear_dyn_ros.ros.recording_control import RecordingControl
+    from gear_dyn_ros.ros.node.recording_control import RecordingControl
     sys.path.insert(0, str(Path(__file__).parent))
     from recording_fake_source import FakeGearSource
     ctx = Context()

@@ -100,7 +100,7 @@ def test_replay_plays_a_mixed_file_once_the_foreign_channel_is_excluded(tmp_path
     from rclpy.serialization import serialize_message
     from geometry_msgs.msg import PointStamped
     from gear_dyn_ros.recording.schemas import message_definition
-    from gear_dyn_ros.ros.replay_node import ReplayError, ReplayNode
+    from gear_dyn_ros.ros.replay import ReplayError, ReplayNode
     path = tmp_path / 'mixed.mcap'
     with open(path, 'wb') as f:
         w = Writer(f)

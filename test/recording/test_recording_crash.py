@@ -18,7 +18,7 @@ import pytest
 from rclpy.serialization import deserialize_message
 from recording_fake_source import make_messages
 
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.recording.reader import McapReadError, RunReader
 from gear_dyn_ros.recording.recover import main as recover_main, recover
 from gear_dyn_ros.ros.typed_reading import message_class as import_type
@@ -33,7 +33,7 @@ def _expected_stream(steps):
     out = []
     for step in range(steps):
         for key, msg in make_messages(step):
-            out.append((interface.resolve(interface.TOPICS[key][0]), step * STEP_NS, msg))
+            out.append((contract.resolve(contract.TOPICS[key][0]), step * STEP_NS, msg))
     return out
 
 
@@ -41,8 +41,8 @@ def _decoded(msgs):
     """Padding bytes in CDR are not deterministic across processes: compare messages."""
     out = []
     for topic, t, data in msgs:
-        key = next(k for k, v in interface.TOPICS.items() if interface.resolve(v[0]) == topic)
-        out.append((topic, t, deserialize_message(data, import_type(interface.TOPICS[key][1]))))
+        key = next(k for k, v in contract.TOPICS.items() if contract.resolve(v[0]) == topic)
+        out.append((topic, t, deserialize_message(data, import_type(contract.TOPICS[key][1]))))
     return out
 
 
@@ -162,7 +162,7 @@ def test_recover_reports_damaged_input(tmp_path):
 
 def _spawn_sim(tmp_path, flush):
     out = tmp_path / 'sim.mcap'
-    cmd = [sys.executable, '-m', 'gear_dyn_ros.ros.sim_node', '--ros-args',
+    cmd = [sys.executable, '-m', 'gear_dyn_ros.ros.node.sim_node', '--ros-args',
            '-p', f'record_path:={out}', '-p', 'real_time_factor:=0.0',
            '-p', 'sample_rate:=16384.0', '-p', 'daq_rate:=16384.0',
            '-p', 'live_rate:=256.0',
@@ -233,6 +233,6 @@ def test_sim_node_sigterm_complete(tmp_path):
     assert proc.returncode in (0, -signal.SIGTERM), err
     with RunReader(out) as run:
         assert run.statistics.message_count > 0
-        assert set(interface.resolve(t) for t, _, _ in interface.TOPICS.values()) <= \
+        assert set(contract.resolve(t) for t, _, _ in contract.TOPICS.values()) <= \
             set(run.topics)
         _assert_contiguous(run)

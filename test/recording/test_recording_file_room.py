@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from bad_files import FIXTURES, small_recording
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.recording import cdr, schemas
 from gear_dyn_ros.recording.reader import McapReadError, RunReader
 from gear_dyn_ros.recording.writer import McapRecorder
@@ -34,7 +34,7 @@ def test_writer_accepts_a_binary_stream_and_leaves_it_open():
     rec = McapRecorder(buf, compression='lz4', chunk_size=256, fsync=False)
     assert rec.path == '<stream>'
     for i in range(100):
-        rec.write('/clock', CLOCK, qos_profile(interface.TOPICS['clock'][2]), _clock(i), i)
+        rec.write('/clock', CLOCK, qos_profile(contract.TOPICS['clock'][2]), _clock(i), i)
     rec.close()
     assert not buf.closed
     reader = make_reader(io.BytesIO(buf.getvalue()), validate_crcs=True,
@@ -75,7 +75,8 @@ def test_recording_modules_import_no_rclpy(tmp_path):
     code = (
         'import sys\n'
         'from gear_dyn_ros.recording import cdr, reader, recover, schemas, writer\n'
-        'from gear_dyn_ros.analysis import analyze, cli\n'
+        'from gear_dyn_ros.analysis.run import analyze\n'
+        'from gear_dyn_ros.cli import analysis as cli\n'
         f'run = reader.RunReader({str(FIXTURES / "chaotic_omega1p6.mcap")!r})\n'
         'n = len(run.samples()) + len(run.poincare()) + len(run.events())\n'
         'n += len(run.parameter_changes()) + sum(1 for _ in run.decoded())\n'
@@ -148,10 +149,10 @@ def test_parameter_changes_and_plain_qos_without_rclpy_types():
         with RunReader(path) as run:
             assert run.parameter_changes() == [(pytest.approx(4e-3), {'omega_h': 1.6})]
             assert run.parameter_changes(node='/other') == []
-            q = run.qos(interface.resolve(interface.TOPICS['samples'][0]))
-            assert q == [schemas.Qos(depth=interface.CHUNK_DEPTH, reliability='reliable',
+            q = run.qos(contract.resolve(contract.TOPICS['samples'][0]))
+            assert q == [schemas.Qos(depth=contract.CHUNK_DEPTH, reliability='reliable',
                                      durability='volatile')]
-            assert qos_profile(q[0]).depth == interface.CHUNK_DEPTH
+            assert qos_profile(q[0]).depth == contract.CHUNK_DEPTH
     finally:
         path.unlink()
 

@@ -19,10 +19,10 @@ from rclpy.serialization import deserialize_message
 from recording_fake_source import DT_NS, FakeGearSource, POINTS, STEP_NS
 import yaml
 
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.recording import cloud_decode
-from gear_dyn_ros.ros import cloud
-from gear_dyn_ros.ros.recording_control import RecordingControl
+from gear_dyn_ros.ros.encoders import cloud
+from gear_dyn_ros.ros.node.recording_control import RecordingControl
 from gear_dyn_ros.recording.reader import McapReadError, RunReader
 from gear_dyn_ros.ros.typed_reading import message_class
 
@@ -83,13 +83,13 @@ def test_every_message_decodes_with_embedded_schema_and_equals_published(recorde
     for (topic, t, data, dec), (p_topic, p_t, p_data) in zip(got, published):
         assert (topic, t) == (p_topic, p_t)
         assert data == p_data                    # the exact published CDR bytes
-        cls = message_class(interface.TOPICS[_key(topic)][1])
+        cls = message_class(contract.TOPICS[_key(topic)][1])
         _same(dec, deserialize_message(p_data, cls))
 
 
 def _key(topic):
-    for key, (name, _, _) in interface.TOPICS.items():
-        if interface.resolve(name) == topic:
+    for key, (name, _, _) in contract.TOPICS.items():
+        if contract.resolve(name) == topic:
             return key
     raise KeyError(topic)
 
@@ -143,7 +143,7 @@ def test_channels_follow_rosbag2_profile(recorded):
     assert header.profile == 'ros2'
     assert 'rosbag2' not in names
     topics = {c.topic: c for c in summary.channels.values()}
-    expected = {interface.resolve(t) for t, _, _ in interface.TOPICS.values()}
+    expected = {contract.resolve(t) for t, _, _ in contract.TOPICS.values()}
     assert expected | {'/parameter_events'} <= set(topics)
     for topic, ch in topics.items():
         assert ch.message_encoding == 'cdr'
@@ -164,7 +164,7 @@ def test_channels_follow_rosbag2_profile(recorded):
             want_hash = json.load(f)['type_hashes'][0]['hash_string']
         assert ch.metadata['topic_type_hash'] == want_hash
         if topic in expected:
-            rel, dur, depth = interface.TOPICS[_key(topic)][2]
+            rel, dur, depth = contract.TOPICS[_key(topic)][2]
             assert (q['reliability'], q['durability'], q['depth']) == (rel, dur, depth)
     assert summary.statistics.message_count == sum(
         summary.statistics.channel_message_counts.values())
@@ -213,7 +213,7 @@ def test_reader_api_arrays_match_published(recorded):
     np.testing.assert_array_equal(s.mesh_force, col('mesh_force')[:, 0])
     t_ns = (k // POINTS) * STEP_NS + (k % POINTS) * DT_NS
     np.testing.assert_array_equal(s.t, t_ns * 1e-9)
-    assert s.joint_names == interface.JOINT_NAMES
+    assert s.joint_names == contract.JOINT_NAMES
     steps = np.arange(STEPS)
     np.testing.assert_array_equal(p.delta, 1e-6 * steps)
     np.testing.assert_array_equal(p.delta_dot, -1e-3 * steps)
@@ -383,7 +383,7 @@ def test_write_many_equals_single_writes(recorded, tmp_path):
     from rclpy.qos import QoSProfile
     from gear_dyn_ros.recording.writer import McapRecorder
     _, published = recorded
-    types = {interface.resolve(t): ty for t, ty, _ in interface.TOPICS.values()}
+    types = {contract.resolve(t): ty for t, ty, _ in contract.TOPICS.values()}
     paths = []
     for mode in ('single', 'many'):
         path = tmp_path / f'{mode}.mcap'

@@ -21,10 +21,10 @@ from hypothesis import HealthCheck, settings, strategies as st
 from hypothesis import event, given
 from mcap.reader import make_reader
 
-from gear_dyn_ros.analysis.cli import analyze_main
+from gear_dyn_ros.cli.analysis import analyze_main
 from gear_dyn_ros.recording.reader import McapReadError, RunReader
 from gear_dyn_ros.recording.recover import recover
-from gear_dyn_ros.ros.replay_node import ReplayError, ReplayNode
+from gear_dyn_ros.ros.replay import ReplayError, ReplayNode
 
 BASE = small_recording(6)
 SCALE = float(os.environ.get('GEAR_DYN_FUZZ_SCALE', '0') or 0)

@@ -126,7 +126,7 @@ class Listener:
 
 
 def _replay(*args, wait=True):
-    cmd = [sys.executable, '-m', 'gear_dyn_ros.ros.replay_node', *map(str, args),
+    cmd = [sys.executable, '-m', 'gear_dyn_ros.ros.replay', *map(str, args),
            '--wait-subscribers', '15']
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=dict(os.environ))
@@ -210,7 +210,7 @@ def test_foreign_file_topic_filter_loop_and_synthesised_clock(context, foreign_r
 def test_replay_reports_bad_file(tmp_path):
     bad = tmp_path / 'x.mcap'
     bad.write_bytes(b'garbage')
-    proc = subprocess.run([sys.executable, '-m', 'gear_dyn_ros.ros.replay_node', str(bad)],
+    proc = subprocess.run([sys.executable, '-m', 'gear_dyn_ros.ros.replay', str(bad)],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 1 and 'not an MCAP' in proc.stderr
 
@@ -227,23 +227,23 @@ FIXTURES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__
 @pytest.mark.parametrize('name', ['periodic_omega1.mcap', 'chaotic_omega1p6.mcap'])
 def test_fixture_content(name):
     """The committed fixtures: real sim-node recordings (make_fixtures.py), < 1 MB."""
-    from gear_dyn_ros import interface
+    from gear_dyn_ros import contract
     from gear_dyn_ros.recording.reader import RunReader
     path = os.path.join(FIXTURES, name)
     assert os.path.getsize(path) < 1_000_000
     with RunReader(path) as run:
         # (~/joint_states came after these recordings were made)
-        assert {interface.resolve(t) for k, (t, _, _) in interface.TOPICS.items()
+        assert {contract.resolve(t) for k, (t, _, _) in contract.TOPICS.items()
                 if k != 'joint_states'} <= \
             set(run.topics)
-        assert run.topics['/gear_dyn/samples'] == interface.POINTCLOUD2
-        assert run.topics[interface.TF_STATIC] == interface.TF_MESSAGE_TYPE
+        assert run.topics['/gear_dyn/samples'] == contract.POINTCLOUD2
+        assert run.topics[contract.TF_STATIC] == contract.TF_MESSAGE_TYPE
         assert run.parameters['omega_h'] == (1.0 if 'omega1.' in name else 1.6)
         assert run.parameters['sample_rate'] == 16384.0
         assert run.parameters['real_time_factor'] == 0.0
         s, p, e = run.samples(), run.poincare(), run.events()
         assert run.count('/diagnostics') >= 1
-        assert run.count(interface.TF_STATIC) == 1
+        assert run.count(contract.TF_STATIC) == 1
     np.testing.assert_allclose(s.t, np.arange(len(s)) / 16384.0, rtol=0, atol=1e-15)  # no gap
     assert len(p) >= 1000 and len(s) >= 2400 and len(e) >= 1000
     assert set(e.kind) >= {'drive_contact_loss', 'drive_impact'}

@@ -14,7 +14,7 @@ import signal
 import sys
 import time
 
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.recording import cloud_decode
 import rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -33,10 +33,10 @@ def main() -> None:
     node = rclpy.create_node('gear_dyn_history_subscriber')
     blocks = []
     node.create_subscription(
-        PointCloud2, interface.absolute('samples'), blocks.append,
+        PointCloud2, contract.absolute('samples'), blocks.append,
         QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                    reliability=ReliabilityPolicy.RELIABLE), raw=True)
-    topic = interface.absolute('samples')
+    topic = contract.absolute('samples')
     while node.count_publishers(topic) < 1 and not stop:
         rclpy.spin_once(node, timeout_sec=0.1)
     time.sleep(1.0)

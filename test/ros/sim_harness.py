@@ -1,6 +1,6 @@
 """Shared test harness: the installed ``sim`` executable as a process, a test rclpy node.
 
-The test node subscribes to every topic of interface.TOPICS with ``raw=True`` (bytes kept
+The test node subscribes to every topic of contract.TOPICS with ``raw=True`` (bytes kept
 as they arrive, deserialised later with rclpy), and talks to the node through the real
 rcl_interfaces SetParameters / GetParameters services.
 """
@@ -14,9 +14,9 @@ import subprocess
 import time
 from typing import Any, Callable, Dict, List, Optional
 
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.model import GearParams, PARAM_NAMES
-from gear_dyn_ros.ros.sim_node import message_class
+from gear_dyn_ros.ros.node.sim_node import message_class
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import GetParameters, SetParameters
@@ -28,7 +28,7 @@ from rclpy.serialization import deserialize_message
 ROOT = Path(__file__).resolve().parents[2]
 PREFIX = Path(os.environ.get('GEAR_DYN_ROS_PREFIX', ROOT / 'install' / 'gear_dyn_ros'))
 SIM_EXE = PREFIX / 'lib' / 'gear_dyn_ros' / 'sim'
-NODE = '/' + interface.NODE_NAME
+NODE = '/' + contract.NODE_NAME
 # First start after a build compiles the numba kernel: be generous, this is not a timing.
 START_TIMEOUT = 180.0
 
@@ -69,11 +69,11 @@ class Harness:
         self.node = rclpy.create_node(name)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
-        self.received: Dict[str, List[bytes]] = {k: [] for k in interface.TOPICS}
-        self.arrival: Dict[str, List[float]] = {k: [] for k in interface.TOPICS}
+        self.received: Dict[str, List[bytes]] = {k: [] for k in contract.TOPICS}
+        self.arrival: Dict[str, List[float]] = {k: [] for k in contract.TOPICS}
         self._decoded: Dict[str, List[Any]] = {}
         self._subs = []
-        for key, (topic, type_name, spec) in interface.TOPICS.items():
+        for key, (topic, type_name, spec) in contract.TOPICS.items():
             if keys is not None and key not in keys:
                 continue
             qos = QoSProfile(
@@ -82,7 +82,7 @@ class Harness:
                 reliability=(ReliabilityPolicy.RELIABLE if spec[0] == 'reliable'
                              else ReliabilityPolicy.BEST_EFFORT))
             self._subs.append(self.node.create_subscription(
-                message_class(type_name), interface.resolve(topic), self._callback(key), qos,
+                message_class(type_name), contract.resolve(topic), self._callback(key), qos,
                 raw=True))
         self.set_client = self.node.create_client(SetParameters, NODE + '/set_parameters')
         self.get_client = self.node.create_client(GetParameters, NODE + '/get_parameters')
@@ -108,7 +108,7 @@ class Harness:
         """Node up (services), and our subscriptions matched to its publishers."""
         assert self.set_client.wait_for_service(timeout_sec=timeout), 'node never came up'
         assert self.get_client.wait_for_service(timeout_sec=30.0)
-        topics = [interface.resolve(t) for t, _, _ in interface.TOPICS.values()]  # all up
+        topics = [contract.resolve(t) for t, _, _ in contract.TOPICS.values()]  # all up
         # The parameter services exist from the node's first moment; its publishers only after
         # the kernels are loaded, which on a cold numba cache is a compilation: same time-out.
         ok = self.spin_until(lambda: all(self.node.count_publishers(t) >= 1 for t in topics),
@@ -118,7 +118,7 @@ class Harness:
 
     def messages(self, key: str, start: int = 0) -> List[Any]:
         """Received messages deserialised by rclpy (each one once, then cached)."""
-        cls = message_class(interface.TOPICS[key][1])
+        cls = message_class(contract.TOPICS[key][1])
         done = self._decoded.setdefault(key, [])
         raw = self.received[key]
         done.extend(deserialize_message(b, cls) for b in raw[len(done):])
@@ -170,7 +170,7 @@ class Harness:
 def fast_node(**params: Any):
     """An in-process SimNode as fast as possible and without its status line, plus ``params``
     (in order: a ``record_path`` given last starts recording with the others set)."""
-    from gear_dyn_ros.ros.sim_node import SimNode
+    from gear_dyn_ros.ros.node.sim_node import SimNode
     values = {'real_time_factor': 0.0, 'status_period': 0.0, **params}
     return SimNode(parameter_overrides=[Parameter(k, value=v) for k, v in values.items()])
 

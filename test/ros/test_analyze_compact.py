@@ -12,8 +12,8 @@ import time
 import numpy as np
 import pytest
 
-from gear_dyn_ros.analysis.analyze import analyze_direct, simulate_arrays
-from gear_dyn_ros.analysis.compact import band_spectrum, compact_segments
+from gear_dyn_ros.analysis.run.analyze import analyze_direct, simulate_arrays
+from gear_dyn_ros.analysis.run.compact import band_spectrum, compact_segments
 from gear_dyn_ros.recording.reader import RunReader
 from sim_harness import fast_node, PREFIX, SimProcess, spin_to, START_TIMEOUT
 
@@ -112,7 +112,7 @@ def test_a_live_change_is_replayed_to_the_recorded_trajectory(tmp_path):
     recorded section point exactly; the class is that of a direct run at 1.6."""
     import rclpy
     from rclpy.parameter import Parameter
-    from gear_dyn_ros.analysis.compact import analyze_compact
+    from gear_dyn_ros.analysis.run.compact import analyze_compact
     path = tmp_path / 'change.mcap'
     rclpy.init()
     try:

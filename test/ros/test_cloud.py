@@ -13,7 +13,7 @@ from builtin_interfaces.msg import Time
 from gear_dyn_ros.model import GearParams, Simulator
 from gear_dyn_ros.recording import cloud_decode
 from gear_dyn_ros.recording.writer import McapRecorder
-from gear_dyn_ros.ros import cloud
+from gear_dyn_ros.ros.encoders import cloud
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np

@@ -2,10 +2,10 @@
 
 import pytest
 
-from gear_dyn_ros.analysis import classify as cl
+from gear_dyn_ros.dynamics import classify as cl
 from gear_dyn_ros.model.kernel import (BACK_IMPACT, BACK_RELEASE, BEARING_CONTACT,
                                        DRIVE_CONTACT_LOSS, DRIVE_IMPACT)
-from gear_dyn_ros.ros import diagnostics
+from gear_dyn_ros.ros.node import diagnostics
 
 
 @pytest.mark.parametrize('codes,want', [

@@ -9,7 +9,7 @@ import math
 from gear_dyn_ros.model import Simulator
 from gear_dyn_ros.model.params import GearParams
 from gear_dyn_ros.ros import parameters as node_parameters
-from gear_dyn_ros.ros.sim_node import SimNode
+from gear_dyn_ros.ros.node.sim_node import SimNode
 import pytest
 import rclpy
 from rclpy.parameter import Parameter

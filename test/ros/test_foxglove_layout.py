@@ -9,13 +9,14 @@ import json
 import os
 import re
 
-from gear_dyn_ros import interface
-from gear_dyn_ros.ros import cloud, foxglove_layout, foxglove_spectrum
-from gear_dyn_ros.ros.sim_node import message_class
+from gear_dyn_ros import contract
+from gear_dyn_ros.ros.encoders import cloud
+from gear_dyn_ros.ros.foxglove import layout as foxglove_layout, spectrum as foxglove_spectrum
+from gear_dyn_ros.ros.node.sim_node import message_class
 from sim_harness import PREFIX, ROOT
 
-NODE_TOPICS = {interface.resolve(t): ty for t, ty, _ in interface.TOPICS.values()}
-NODE_TOPICS[interface.resolve(foxglove_spectrum.TOPIC)] = foxglove_spectrum.TYPE_NAME
+NODE_TOPICS = {contract.resolve(t): ty for t, ty, _ in contract.TOPICS.values()}
+NODE_TOPICS[contract.resolve(foxglove_spectrum.TOPIC)] = foxglove_spectrum.TYPE_NAME
 
 
 def _paths(tree):
@@ -35,7 +36,7 @@ def _paths(tree):
 def test_committed_file_is_what_the_module_builds():
     with open(ROOT / 'foxglove' / 'gear_dyn_nvh.json') as f:
         assert f.read() == foxglove_layout.to_json(foxglove_layout.build()), \
-            'run: python -m gear_dyn_ros.ros.foxglove_layout'
+            'run: python -m gear_dyn_ros.ros.foxglove.layout'
 
 
 def test_layout_is_installed():
@@ -49,8 +50,8 @@ def test_every_path_names_a_published_topic_and_a_real_field():
     checked = 0
     for key, path in _paths(layout['content']):
         if key == 'serviceName':
-            assert path in (interface.resolve('~/start_recording'),
-                            interface.resolve('~/stop_recording'))
+            assert path in (contract.resolve('~/start_recording'),
+                            contract.resolve('~/stop_recording'))
             continue
         if path.startswith(foxglove_layout.EVENTS_SCRIPT_TOPIC):
             continue
@@ -70,8 +71,8 @@ def test_every_path_names_a_published_topic_and_a_real_field():
     # the 3D panel's point clouds are node topics of type PointCloud2 with the colour field
     clouds = [topic for panel in _three_d(layout['content'])
               for topic in panel['topics']]
-    assert clouds == [interface.resolve('~/poincare')]
-    assert NODE_TOPICS[clouds[0]] == interface.POINTCLOUD2
+    assert clouds == [contract.resolve('~/poincare')]
+    assert NODE_TOPICS[clouds[0]] == contract.POINTCLOUD2
     assert 't' in cloud.POINCARE_LAYOUT.names
 
 

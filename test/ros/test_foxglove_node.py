@@ -13,9 +13,9 @@ import socket
 import time
 
 from foxglove_client import WsClient
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.recording.reader import RunReader
-from gear_dyn_ros.ros.sim_node import message_class
+from gear_dyn_ros.ros.node.sim_node import message_class
 from mcap.reader import make_reader
 from mcap_ros2._dynamic import generate_dynamic
 import psutil
@@ -47,7 +47,7 @@ def connect(port: int, timeout: float = 180.0) -> WsClient:
             if time.monotonic() > end:
                 raise
             time.sleep(0.2)
-    expected = {interface.resolve(t) for t, _, _ in interface.TOPICS.values()}
+    expected = {contract.resolve(t) for t, _, _ in contract.TOPICS.values()}
     assert client.wait(lambda: expected <= {c['topic'] for c in client.channels.values()}, 10)
     return client
 
@@ -62,7 +62,7 @@ def node(tmp_path_factory):
                        '-p', 'real_time_factor:=0.05'],
                       tmp / 'sim.log')
     h = Harness('gear_dyn_foxglove_test')
-    spectra = []                # ~/spectrum is not in interface.TOPICS: its own raw reader
+    spectra = []                # ~/spectrum is not in contract.TOPICS: its own raw reader
     h.node.create_subscription(Float64MultiArray, NODE + '/spectrum', spectra.append, 10,
                                raw=True)
     h.spectra = spectra
@@ -91,14 +91,14 @@ def same_cdr(dds: bytes, ws: bytes) -> bool:
 
 
 def _dds_stamp(key: str, data: bytes) -> int:
-    msg = deserialize_message(data, message_class(interface.TOPICS[key][1]))
+    msg = deserialize_message(data, message_class(contract.TOPICS[key][1]))
     return stamp_ns(msg.clock if key == 'clock' else msg.header.stamp)
 
 
 def test_every_channel_carries_the_dds_bytes_and_decodes_with_its_schema(node):
     _, h, client, _ = node
     topics = client.subscribe_all()
-    by_topic = {interface.resolve(t): k for k, (t, _, _) in interface.TOPICS.items()}
+    by_topic = {contract.resolve(t): k for k, (t, _, _) in contract.TOPICS.items()}
     for ch in client.channels.values():
         assert ch['encoding'] == 'cdr' and ch['schemaEncoding'] == 'ros2msg', ch
     h.spin_for(COLLECT_S)
@@ -260,8 +260,8 @@ def test_start_and_stop_recording_through_services(node):
         (False, 'not recording')
     # Run first in its module, the node may not be past the live filter's latency (350 ms of
     # simulation time, 7 s at this real_time_factor): wait until every live stream has begun.
-    assert h.spin_until(lambda: all(h.received[k] for k in interface.TOPICS), 60.0), \
-        [k for k in interface.TOPICS if not h.received[k]]
+    assert h.spin_until(lambda: all(h.received[k] for k in contract.TOPICS), 60.0), \
+        [k for k in contract.TOPICS if not h.received[k]]
     topics = client.subscribe_all()
     ok, path = _trigger(client, 'start_recording')
     assert ok and path.endswith('.mcap'), path
@@ -284,8 +284,8 @@ def test_start_and_stop_recording_through_services(node):
         for _, channel, m in make_reader(f).iter_messages():
             recorded.setdefault((channel.topic, m.log_time), []).append(bytes(m.data))
     common = set(ws) & set(recorded)
-    assert {t for t, _ in common} >= {interface.resolve(t) for t, _, _ in
-                                      interface.TOPICS.values()} - {'/diagnostics'}
+    assert {t for t, _ in common} >= {contract.resolve(t) for t, _, _ in
+                                      contract.TOPICS.values()} - {'/diagnostics'}
     for key in common:
         assert sorted(ws[key]) == sorted(recorded[key]), key
 

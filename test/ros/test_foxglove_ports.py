@@ -17,7 +17,7 @@ import subprocess
 import sys
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from gear_dyn_ros.ros.foxglove_settings import (FoxgloveSettings, is_loopback, probe_bind,
+from gear_dyn_ros.ros.foxglove.settings import (FoxgloveSettings, is_loopback, probe_bind,
                                                 validate_settings)
 import pytest
 import rclpy

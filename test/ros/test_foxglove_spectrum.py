@@ -5,8 +5,8 @@ power spectrum (periodic Hann, 50 % overlap) converted to amplitude, and the mes
 documented 7 x 2049 row-major array whose rows a Foxglove Plot slices with constant indices.
 """
 
-from gear_dyn_ros.analysis.live_spectrum import LiveSpectrum
-from gear_dyn_ros.ros.foxglove_spectrum import N_FFT, ROWS, row_slice, SpectrumStream
+from gear_dyn_ros.sensors.live_spectrum import LiveSpectrum
+from gear_dyn_ros.ros.foxglove.spectrum import N_FFT, ROWS, row_slice, SpectrumStream
 import numpy as np
 import pytest
 import rclpy

@@ -6,7 +6,7 @@ import io
 import math
 
 from gear_dyn_ros.model import GearParams
-from gear_dyn_ros.ros import frames
+from gear_dyn_ros.ros.encoders import frames
 from mcap.writer import Writer
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory

@@ -1,4 +1,4 @@
-"""Histories sized in time (issue 9, item 6): every KEEP_LAST depth holds interface.HISTORY_S of
+"""Histories sized in time (issue 9, item 6): every KEEP_LAST depth holds contract.HISTORY_S of
 its topic at the highest rate the declared parameter ranges allow, and a reliable Python
 subscriber on ~/samples loses nothing at the shortest chunk_duration.
 """
@@ -10,7 +10,7 @@ import signal
 import subprocess
 import sys
 
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.model import spec
 from gear_dyn_ros.ros.settings import NodeSettings
 import numpy as np
@@ -28,11 +28,11 @@ HERE = Path(__file__).resolve().parent
 
 
 def _depth(key: str) -> int:
-    return interface.TOPICS[key][2][2]
+    return contract.TOPICS[key][2][2]
 
 
 def test_every_depth_covers_the_window_at_the_highest_allowed_rate():
-    window = interface.HISTORY_S
+    window = contract.HISTORY_S
     assert window >= 2.0
     shortest = SPECS['chunk_duration'].lo
     for key in PER_CHUNK:       # one cloud per chunk (a chunk cut into pieces is longer work)
@@ -40,7 +40,7 @@ def test_every_depth_covers_the_window_at_the_highest_allowed_rate():
     for key in LIVE:
         assert _depth(key) >= window * SPECS['live_rate'].hi, key
     assert _depth('clock') >= window * SPECS['clock_rate'].hi
-    assert set(PER_CHUNK + LIVE + ('clock', 'diagnostics')) == set(interface.TOPICS)
+    assert set(PER_CHUNK + LIVE + ('clock', 'diagnostics')) == set(contract.TOPICS)
     # /diagnostics is 1 Hz of wall time
     assert _depth('diagnostics') >= window * 1.0
 
@@ -73,7 +73,7 @@ def run_paused_subscriber(tmp_path, extra_args=(), pause_s: float = PAUSE_S):
                        '-p', 'status_period:=0.0', '-p', 'live_rate:=0.0', *extra_args],
                       tmp_path / 'sim.log')
     sub = subprocess.Popen([sys.executable, str(HERE / 'history_subscriber.py'),
-                            str(interface.CHUNK_DEPTH)], stdin=subprocess.PIPE,
+                            str(contract.CHUNK_DEPTH)], stdin=subprocess.PIPE,
                            stdout=subprocess.PIPE, text=True)
     rclpy.init()
     h = Harness('gear_dyn_history_test', keys=('diagnostics',))

@@ -16,9 +16,9 @@ import subprocess
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.model import GearParams, spec
-from gear_dyn_ros.ros import sim_node
+from gear_dyn_ros.ros.node import sim_node
 from gear_dyn_ros.ros.settings import FoxgloveParameters, NodeSettings, RecordingSettings
 from hypothesis import given, HealthCheck, settings, strategies as st
 import pytest
@@ -94,7 +94,7 @@ def _status(h: Harness, name: str, start: int) -> DiagnosticStatus:
 def test_describe_never_advertises_a_value_the_node_refuses(node):
     """Each end of each declared range is accepted live, and the node goes on streaming."""
     _, h, _ = node
-    client = h.node.create_client(DescribeParameters, interface.NODE + '/describe_parameters')
+    client = h.node.create_client(DescribeParameters, contract.NODE + '/describe_parameters')
     assert client.wait_for_service(timeout_sec=30.0)
     cases = _bounds_cases()
     names = sorted({n for n, _ in cases})
@@ -121,7 +121,7 @@ def test_heavy_set_keeps_services_answering(node):
     is cut into pieces, so parameter and recording services are answered meanwhile."""
     _, h, _ = node
     h.set_ok(steps_per_period=100000, omega_h=2.0)
-    trigger = h.node.create_client(Trigger, interface.NODE + '/stop_recording')
+    trigger = h.node.create_client(Trigger, contract.NODE + '/stop_recording')
     assert trigger.wait_for_service(timeout_sec=30.0)
     for _ in range(10):
         assert h.get(['steps_per_period'])['steps_per_period'] == 100000
@@ -146,8 +146,8 @@ def test_record_path_tells_the_truth(node):
     assert not (tmp / ('n' * 10)).exists() and sorted(p.name for p in tmp.iterdir()) == \
         sorted(['a_file', 'sim.log'])                   # nothing was created
     assert h.get(['record_path'])['record_path'] == ''
-    start = h.node.create_client(Trigger, interface.NODE + '/start_recording')
-    stop = h.node.create_client(Trigger, interface.NODE + '/stop_recording')
+    start = h.node.create_client(Trigger, contract.NODE + '/start_recording')
+    stop = h.node.create_client(Trigger, contract.NODE + '/stop_recording')
     assert start.wait_for_service(timeout_sec=30.0)
     cwd_files = set(os.listdir(os.getcwd()))
     reply = h.call(start, Trigger.Request())
@@ -311,7 +311,7 @@ def test_a_burst_of_parameter_requests_is_answered_in_full(node):
     from rclpy.qos import qos_profile_parameters
     # A client as deep as the services (rclpy's parameter QoS, 1000): a default client keeps
     # only 10 responses, and under load its own reader drops the rest of a burst.
-    client = h.node.create_client(SetParameters, interface.NODE + '/set_parameters',
+    client = h.node.create_client(SetParameters, contract.NODE + '/set_parameters',
                                   qos_profile=qos_profile_parameters)
     assert client.wait_for_service(timeout_sec=30.0)
     futures = []

@@ -9,11 +9,11 @@ on the simulation clock; no wall-clock bound.
 import math
 import time
 
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.model import CHANNEL_NAMES, KIND_NAMES, Simulator
 from gear_dyn_ros.recording import cloud_decode
-from gear_dyn_ros.ros import sim_node
-from gear_dyn_ros.ros.sim_node import message_class, SimNode
+from gear_dyn_ros.ros.node import sim_node
+from gear_dyn_ros.ros.node.sim_node import message_class, SimNode
 import numpy as np
 import pytest
 import rclpy
@@ -38,18 +38,18 @@ class CaptureSink:
         pass
 
     def count(self, key: str) -> int:
-        return len(self.by_topic.get(interface.resolve(interface.TOPICS[key][0]), []))
+        return len(self.by_topic.get(contract.resolve(contract.TOPICS[key][0]), []))
 
     def clouds(self, key: str, start: int = 0):
         """The PointCloud2 messages of ``key`` decoded to columns (recording/cloud_decode)."""
-        topic = interface.resolve(interface.TOPICS[key][0])
+        topic = contract.resolve(contract.TOPICS[key][0])
         return [cloud_decode.decode(d) for _, d in self.by_topic.get(topic, [])[start:]]
 
     def decoded(self, key: str, start: int = 0):
-        topic, type_name, _ = interface.TOPICS[key]
+        topic, type_name, _ = contract.TOPICS[key]
         cls = message_class(type_name)
         return [deserialize_message(d, cls)
-                for _, d in self.by_topic.get(interface.resolve(topic), [])[start:]]
+                for _, d in self.by_topic.get(contract.resolve(topic), [])[start:]]
 
 
 class Driven:
@@ -179,7 +179,7 @@ def test_nothing_streams_while_paused(driven):
     d.set(stop_time=0.0)            # run forever ... but paused
     d.set(paused=True)
     t = d.node.simulator.t
-    counts = {k: d.sink.count(k) for k in interface.TOPICS if k != 'diagnostics'}
+    counts = {k: d.sink.count(k) for k in contract.TOPICS if k != 'diagnostics'}
     d.spin_until(lambda: d.sink.count('diagnostics') >= 1 and False, 1.5)
     assert d.node.simulator.t == t
     assert {k: d.sink.count(k) for k in counts} == counts

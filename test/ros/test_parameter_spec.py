@@ -9,10 +9,11 @@ import math
 from pathlib import Path
 import signal
 
-from gear_dyn_ros import interface, parameter_table
+from gear_dyn_ros import contract
+from gear_dyn_ros.cli import parameter_table
 from gear_dyn_ros.model import GearParams, spec
-from gear_dyn_ros.params_file import default_params_file, read_ros_parameters
-from gear_dyn_ros.ros.messages import encode_parameter_event
+from gear_dyn_ros.model.params_file import default_params_file, read_ros_parameters
+from gear_dyn_ros.ros.encoders.messages import encode_parameter_event
 from gear_dyn_ros.ros.settings import FoxgloveParameters, NodeSettings, RecordingSettings
 import pytest
 import rclpy
@@ -54,7 +55,7 @@ def test_config_file_holds_the_specified_defaults():
 def test_parameter_table_is_generated_from_the_specification():
     committed = (ROOT / 'docs' / 'parameters.md').read_text(encoding='utf-8')
     assert committed == parameter_table.markdown(), \
-        'regenerate: python -m gear_dyn_ros.parameter_table > docs/parameters.md'
+        'regenerate: python -m gear_dyn_ros.cli.parameter_table > docs/parameters.md'
     for name, _, _ in spec.iter_specs(CLASSES):
         assert f'| `{name}` |' in committed
 
@@ -74,7 +75,7 @@ def node_process(tmp_path_factory):
 
 def test_declared_descriptors_match_the_specification(node_process):
     h = node_process
-    client = h.node.create_client(DescribeParameters, interface.NODE + '/describe_parameters')
+    client = h.node.create_client(DescribeParameters, contract.NODE + '/describe_parameters')
     assert client.wait_for_service(timeout_sec=30.0)
     entries = list(spec.iter_specs(CLASSES))
     res = h.call(client, DescribeParameters.Request(names=[n for n, _, _ in entries]))
@@ -110,7 +111,7 @@ def test_parameter_events_are_encoded_as_dds_sends_them():
         source = rclpy.create_node('gear_dyn_event_source', context=ctx)
         listener = rclpy.create_node('gear_dyn_event_listener', context=ctx)
         got = []
-        listener.create_subscription(ParameterEvent, interface.PARAMETER_EVENTS, got.append,
+        listener.create_subscription(ParameterEvent, contract.PARAMETER_EVENTS, got.append,
                                      qos_profile_parameter_events, raw=True)
         source.declare_parameter('omega_h', 1.0)
         source.declare_parameter('bearing_half_clearance', [1e-5] * 6)
@@ -120,8 +121,8 @@ def test_parameter_events_are_encoded_as_dds_sends_them():
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(listener)
         assert _spin_until(executor, lambda: listener.count_publishers(
-            interface.PARAMETER_EVENTS) > 1 and source.count_subscribers(
-                interface.PARAMETER_EVENTS) > 0)
+            contract.PARAMETER_EVENTS) > 1 and source.count_subscribers(
+                contract.PARAMETER_EVENTS) > 0)
         _spin_until(executor, lambda: False, 0.5)
         got.clear()
         change = [Parameter('omega_h', value=1.6),

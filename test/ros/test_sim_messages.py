@@ -10,9 +10,9 @@ import math
 
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.model import CHANNEL_NAMES, KIND_NAMES
-from gear_dyn_ros.ros import messages as M
+from gear_dyn_ros.ros.encoders import messages as M
 from geometry_msgs.msg import PointStamped, WrenchStamped
 import numpy as np
 import pytest
@@ -28,17 +28,17 @@ def _stamp(ns: int) -> Time:
     return Time(sec=ns // 10**9, nanosec=ns % 10**9)
 
 
-@pytest.mark.parametrize('frame', [interface.FRAME_GEAR_PAIR, '', 'ab'])
+@pytest.mark.parametrize('frame', [contract.FRAME_GEAR_PAIR, '', 'ab'])
 @pytest.mark.parametrize('n', [0, 1, 2, 7])
 def test_trajectory_block(frame, n):
     rng = np.random.default_rng(n)
     pos, vel, acc, eff = (rng.normal(size=(n, 7)) * 1e-5 for _ in range(4))
     stamp = 12 * 10**9 + 345_678_901
     tfs = np.arange(n, dtype=np.int64) * 19_531 + (10**9 - 3 if n else 0)
-    enc = M.TrajectoryEncoder(frame, interface.JOINT_NAMES)
+    enc = M.TrajectoryEncoder(frame, contract.JOINT_NAMES)
     ours = enc.encode(stamp, tfs, pos, vel, acc, eff)
     msg = JointTrajectory(header=Header(stamp=_stamp(stamp), frame_id=frame),
-                          joint_names=list(interface.JOINT_NAMES))
+                          joint_names=list(contract.JOINT_NAMES))
     for i in range(n):
         msg.points.append(JointTrajectoryPoint(
             positions=pos[i].tolist(), velocities=vel[i].tolist(),
@@ -56,10 +56,10 @@ def test_clock():
 def test_joint_state():
     stamps = np.array([3, 10**9])
     pos, vel, eff = np.array([4.1e-5, -1e-6]), np.array([1.5, -2.5]), np.array([1e3, 0.0])
-    out = M.JointStateEncoder(interface.FRAME_GEAR_PAIR, 'mesh').encode(stamps, pos, vel, eff)
+    out = M.JointStateEncoder(contract.FRAME_GEAR_PAIR, 'mesh').encode(stamps, pos, vel, eff)
     for i, ours in enumerate(out):
         ref = JointState(header=Header(stamp=_stamp(int(stamps[i])),
-                                       frame_id=interface.FRAME_GEAR_PAIR),
+                                       frame_id=contract.FRAME_GEAR_PAIR),
                          name=['mesh'], position=[pos[i]], velocity=[vel[i]], effort=[eff[i]])
         assert_same_encoding(ours, ref)
 
@@ -67,18 +67,18 @@ def test_joint_state():
 def test_wrench_imu_point():
     stamps = np.array([7, 2 * 10**9 + 1])
     xyz = np.array([[1.0, -2.0, 3.5], [4e3, 5e-3, -6e9]])
-    wrenches = M.WrenchEncoder(interface.FRAME_GEAR_PAIR).encode(stamps, xyz)
-    imus = M.ImuEncoder(interface.FRAME_PINION).encode(stamps, xyz)
-    points = M.PointEncoder(interface.FRAME_GEAR_PAIR).encode(stamps, xyz)
+    wrenches = M.WrenchEncoder(contract.FRAME_GEAR_PAIR).encode(stamps, xyz)
+    imus = M.ImuEncoder(contract.FRAME_PINION).encode(stamps, xyz)
+    points = M.PointEncoder(contract.FRAME_GEAR_PAIR).encode(stamps, xyz)
     for i in range(2):
-        header = Header(stamp=_stamp(int(stamps[i])), frame_id=interface.FRAME_GEAR_PAIR)
+        header = Header(stamp=_stamp(int(stamps[i])), frame_id=contract.FRAME_GEAR_PAIR)
         w = WrenchStamped(header=header)
         w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = xyz[i].tolist()
         assert_same_encoding(wrenches[i], w)
         p = PointStamped(header=header)
         p.point.x, p.point.y, p.point.z = xyz[i].tolist()
         assert_same_encoding(points[i], p)
-        imu = Imu(header=Header(stamp=header.stamp, frame_id=interface.FRAME_PINION))
+        imu = Imu(header=Header(stamp=header.stamp, frame_id=contract.FRAME_PINION))
         imu.orientation_covariance[0] = -1.0
         imu.angular_velocity_covariance[0] = -1.0
         a = imu.linear_acceleration
@@ -90,8 +90,8 @@ def test_wrench_imu_point():
 
 
 def test_events_fixed_and_slow_path():
-    enc = M.EventEncoder(interface.FRAME_GEAR_PAIR, interface.NODE_NAME, KIND_NAMES,
-                         CHANNEL_NAMES, interface.EVENT_KEYS)
+    enc = M.EventEncoder(contract.FRAME_GEAR_PAIR, contract.NODE_NAME, KIND_NAMES,
+                         CHANNEL_NAMES, contract.EVENT_KEYS)
     kinds = np.array([1, 0, 4, 2])
     channels = np.array([0, 0, 3, 0])
     stamps = np.array([10, 20, 30, 10**9 + 40])
@@ -103,10 +103,10 @@ def test_events_fixed_and_slow_path():
         out = enc.encode(stamps, kinds, channels, values)
         for i, ours in enumerate(out):
             status = DiagnosticStatus(level=DiagnosticStatus.OK,
-                                      name=f'{interface.NODE_NAME}/{CHANNEL_NAMES[channels[i]]}',
+                                      name=f'{contract.NODE_NAME}/{CHANNEL_NAMES[channels[i]]}',
                                       message=KIND_NAMES[int(kinds[i])],
-                                      hardware_id=interface.NODE_NAME)
-            for key in interface.EVENT_KEYS:
+                                      hardware_id=contract.NODE_NAME)
+            for key in contract.EVENT_KEYS:
                 if key == 'kind':
                     value = KIND_NAMES[int(kinds[i])]
                 elif key == 'channel':
@@ -116,7 +116,7 @@ def test_events_fixed_and_slow_path():
                     assert float(value) == values[key][i]      # exact round trip
                 status.values.append(KeyValue(key=key, value=value))
             ref = DiagnosticArray(header=Header(stamp=_stamp(int(stamps[i])),
-                                                frame_id=interface.FRAME_GEAR_PAIR),
+                                                frame_id=contract.FRAME_GEAR_PAIR),
                                   status=[status])
             assert_same_encoding(ours, ref)
 

@@ -18,8 +18,8 @@ from gear_dyn_ros.model import GearParams, Simulator
 from gear_dyn_ros.model.shafts import GEAR_TACHO, PINION_TACHO
 from gear_dyn_ros.recording import cloud_decode
 from gear_dyn_ros.recording.reader import RunReader
-from gear_dyn_ros.scenario import Scenario
-from gear_dyn_ros.scenario_run import run_scenario
+from gear_dyn_ros.scenario.format import Scenario
+from gear_dyn_ros.scenario.offline import run_scenario
 import numpy as np
 import pytest
 from rcl_interfaces.msg import ParameterEvent
@@ -292,7 +292,7 @@ def test_ground_truth_metadata_in_the_recording(session):
     assert first['scenario_text'] == SCENARIO and first['scenario_name'] == 'test_ramp'
     assert first['scenario_path'] == str(session.path)
     assert json.loads(first['scripted']) == ['omega_h']
-    from gear_dyn_ros.ros.scenario_driver import fault_names
+    from gear_dyn_ros.ros.node.scenario_driver import fault_names
     assert json.loads(first['faults']) == {n: getattr(GearParams(), n) for n in fault_names()}
     assert second['scenario_text'] == LIVE
     assert float(second['scenario_started_at_s']) == pytest.approx(END, abs=1e-4)
@@ -314,7 +314,7 @@ def test_a_shipped_scenario_resolves_by_name(tmp_path):
 
 
 def test_analyze_tracks_orders_on_the_recorded_shaft_angles(session, tmp_path):
-    from gear_dyn_ros.analysis import nvh_report
+    from gear_dyn_ros.analysis.nvh import report as nvh_report
     rec = nvh_report.from_recording(str(session.mcap))
     assert rec.angle_source.startswith('~/joint_states + pinion_tacho pulses')
     n = min(rec.t.size, session.ref_t.size)
@@ -401,7 +401,7 @@ def test_a_users_change_to_a_scripted_parameter_holds_until_the_scenario_changes
 
 def test_a_compact_recording_gives_orders_from_the_daq_and_the_tacho(tmp_path):
     """No ~/samples, no ~/joint_states: the DAQ channel on the tacho pulses' angle."""
-    from gear_dyn_ros.analysis import nvh_report
+    from gear_dyn_ros.analysis.nvh import report as nvh_report
     path = tmp_path / 'compact.mcap'
     rclpy.init()
     node = fast_node(stop_time=0.3, record_topics='compact', record_path=str(path))

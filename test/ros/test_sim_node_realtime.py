@@ -15,8 +15,8 @@ import json
 import signal
 import time
 
-from gear_dyn_ros import interface
-from gear_dyn_ros.params_file import default_params_file, load_gear_params
+from gear_dyn_ros import contract
+from gear_dyn_ros.model.params_file import default_params_file, load_gear_params
 import numpy as np
 import pytest
 import rclpy
@@ -57,7 +57,7 @@ def test_defaults_come_from_the_installed_params_file(live):
 def _timing(msg):
     """(sim stamp [ns], timing values) of one /diagnostics message."""
     for st in msg.status:
-        if st.name == f'{interface.NODE_NAME}: timing':
+        if st.name == f'{contract.NODE_NAME}: timing':
             return stamp_ns(msg.header.stamp), {kv.key: kv.value for kv in st.values}
     raise AssertionError('no timing status')
 

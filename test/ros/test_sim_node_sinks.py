@@ -4,11 +4,11 @@ A real SimNode in this process (real rclpy, real DDS): a raw subscription on the
 topics checks that a sink receives exactly the bytes that went over DDS.
 """
 
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.model import PARAM_NAMES
 from gear_dyn_ros.ros import parameters as node_parameters
-from gear_dyn_ros.ros.sim_node import message_class, SimNode
-from gear_dyn_ros.ros.sinks import Sink
+from gear_dyn_ros.ros.node.sim_node import message_class, SimNode
+from gear_dyn_ros.ros.node.sinks import Sink
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -19,7 +19,7 @@ from rcl_interfaces.msg import ParameterEvent
 
 
 class RecordingSink:
-    """A Sink (gear_dyn_ros.ros.sinks): keeps every message; parameter events decoded."""
+    """A Sink (gear_dyn_ros.ros.node.sinks): keeps every message; parameter events decoded."""
 
     def __init__(self) -> None:
         self.messages = []
@@ -29,7 +29,7 @@ class RecordingSink:
     def write_many(self, topic, type_name, qos, datas, stamps_ns):
         for data, stamp_ns in zip(datas, stamps_ns):
             self.messages.append((topic, type_name, qos, data, stamp_ns))
-            if topic == interface.PARAMETER_EVENTS:
+            if topic == contract.PARAMETER_EVENTS:
                 event = deserialize_message(data, ParameterEvent)
                 self.parameter_calls.append((stamp_ns, [
                     Parameter.from_parameter_msg(p) for p in event.changed_parameters]))
@@ -59,9 +59,9 @@ def setup():
     listener = rclpy.create_node('gear_dyn_sink_test')
     got = {'samples': [], 'events': []}
     for key in got:
-        topic, type_name, _ = interface.TOPICS[key]
+        topic, type_name, _ = contract.TOPICS[key]
         listener.create_subscription(
-            message_class(type_name), interface.resolve(topic),
+            message_class(type_name), contract.resolve(topic),
             lambda data, key=key: got[key].append(data),
             QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE), raw=True)
@@ -118,7 +118,7 @@ def test_sinks_get_the_published_bytes_and_parameter_changes(setup):
     assert sent == [unpadded(d, len(b)) for d, b in zip(got['samples'], sent)]
     assert all(b[0] == 'sensor_msgs/msg/PointCloud2' for b in blocks)
     assert blocks[0][1].reliability == ReliabilityPolicy.RELIABLE
-    assert blocks[0][1].depth == interface.CHUNK_DEPTH
+    assert blocks[0][1].depth == contract.CHUNK_DEPTH
     assert node.publisher_qos('samples') == blocks[0][1]
     for type_name, _, data, stamp in blocks:
         msg = deserialize_message(data, message_class(type_name))

@@ -20,11 +20,11 @@ import os
 import signal
 import time
 
-from gear_dyn_ros import interface
+from gear_dyn_ros import contract
 from gear_dyn_ros.model import CHANNEL_NAMES, KIND_NAMES, Simulator, static_equilibrium
 from gear_dyn_ros.model.shafts import TACHO_KINDS
 from gear_dyn_ros.model.params import GearParams
-from gear_dyn_ros.params_file import default_params_file, load_gear_params
+from gear_dyn_ros.model.params_file import default_params_file, load_gear_params
 from gear_dyn_ros.recording import cloud_decode
 from gear_dyn_ros.ros import parameters as node_parameters
 from gear_dyn_ros.sensors.live import LiveStreams
@@ -32,7 +32,7 @@ import numpy as np
 import pytest
 from rcl_interfaces.msg import ParameterType
 import rclpy
-from gear_dyn_ros.ros.sim_node import message_class as sim_message_class
+from gear_dyn_ros.ros.node.sim_node import message_class as sim_message_class
 from sim_harness import Harness, raw_param, SIM_EXE, SimProcess, stamp_ns, wait_exit
 
 SAMPLE_RATE = 51200.0
@@ -210,7 +210,7 @@ def blocks(run: Run):
     force, block stamps), converted once per message (rclpy-deserialised)."""
     cache = run.block_cache
     for msg in run.h.messages('samples', len(cache)):
-        assert msg.header.frame_id == interface.FRAME_GEAR_PAIR
+        assert msg.header.frame_id == contract.FRAME_GEAR_PAIR
         s0, c = _columns(msg)
         cache.append((
             s0, c['t'], np.column_stack([c['delta']] + [c[a] for a in AXES]).reshape(-1, 7),
@@ -311,12 +311,12 @@ def test_live_streams_are_the_anti_aliased_full_rate_samples(run):
     forces = run.h.messages('mesh_force')
     assert len(forces) == len(t)
     for i, msg in enumerate(forces):
-        assert msg.header.frame_id == interface.FRAME_GEAR_PAIR
+        assert msg.header.frame_id == contract.FRAME_GEAR_PAIR
         f = msg.wrench.force
         assert (f.x, f.y, f.z) == tuple(want[i, 3:6])
         assert (msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z) == (0, 0, 0)
-    for key, cols, frame in (('pinion_accel', slice(6, 9), interface.FRAME_PINION),
-                             ('gear_accel', slice(9, 12), interface.FRAME_GEAR)):
+    for key, cols, frame in (('pinion_accel', slice(6, 9), contract.FRAME_PINION),
+                             ('gear_accel', slice(9, 12), contract.FRAME_GEAR)):
         msgs = run.h.messages(key)
         assert len(msgs) == len(t)
         for i, msg in enumerate(msgs):
@@ -341,7 +341,7 @@ def test_daq_channels_are_the_fine_grid_through_the_daq(run):
                 'gear_accel_y', 'gear_accel_z', 'mesh_force')
     msgs = run.h.messages('daq')
     assert len(msgs) == n_blocks
-    assert {m.header.frame_id for m in msgs} == {interface.FRAME_GEAR_PAIR}
+    assert {m.header.frame_id for m in msgs} == {contract.FRAME_GEAR_PAIR}
     assert [stamp_ns(m.header.stamp) for m in msgs] == \
         [stamp_ns(m.header.stamp) for m in run.h.messages('samples')]
     assert [(f.name, f.datatype) for f in msgs[-1].fields] == \
@@ -395,7 +395,7 @@ def test_clock_consistent_with_stamps(run):
 def _poincare(run: Run, start: int = 0):
     cols = []
     for msg in run.h.messages('poincare', start):
-        assert msg.header.frame_id == interface.FRAME_GEAR_PAIR
+        assert msg.header.frame_id == contract.FRAME_GEAR_PAIR
         cols.append(_columns(msg)[1])
     t = np.concatenate([c['t'] for c in cols])
     xyz = np.column_stack([np.concatenate([c[k] for c in cols])
@@ -427,7 +427,7 @@ def _events(run: Run):
     """(chunk stamp, kind name, channel name, t, velocity, position, delta) per event."""
     out = []
     for msg in run.h.messages('events'):
-        assert msg.header.frame_id == interface.FRAME_GEAR_PAIR
+        assert msg.header.frame_id == contract.FRAME_GEAR_PAIR
         stamp, c = _columns(msg)
         assert np.all(c['t'] >= stamp * 1e-9 - 1e-9)       # in the chunk the stamp starts
         for i in range(len(c['t'])):
@@ -575,7 +575,7 @@ def test_pinion_torque_and_f_m_stay_consistent(run):
     assert got['pinion_torque'] == 40.0
     assert got['f_m'] == pytest.approx(40.0 / per_f_m, rel=1e-12)
     atomic = run.h.node.create_client(SetParametersAtomically,
-                                      interface.NODE + '/set_parameters_atomically')
+                                      contract.NODE + '/set_parameters_atomically')
     assert atomic.wait_for_service(timeout_sec=30.0)
 
     def both(f_m, torque):
@@ -601,9 +601,9 @@ def test_every_topic_reaches_reliable_and_best_effort_subscribers(run):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     be = Harness('gear_dyn_best_effort')
     try:
-        for key, (topic, type_name, _) in interface.TOPICS.items():
+        for key, (topic, type_name, _) in contract.TOPICS.items():
             be._subs.append(be.node.create_subscription(
-                sim_message_class(type_name), interface.resolve(topic),
+                sim_message_class(type_name), contract.resolve(topic),
                 be._callback(key + '_be'), QoSProfile(
                     depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True))
             be.received[key + '_be'] = []
@@ -616,10 +616,10 @@ def test_every_topic_reaches_reliable_and_best_effort_subscribers(run):
         run.t += 0.6
         end = time.monotonic() + 60.0
         while time.monotonic() < end and not all(
-                be.received[k + '_be'] for k in interface.TOPICS):
+                be.received[k + '_be'] for k in contract.TOPICS):
             be.spin_for(0.1)
             run.h.spin_for(0.1)
-        for key in interface.TOPICS:
+        for key in contract.TOPICS:
             assert be.received[key + '_be'], f'best effort got nothing on {key}'
             assert run.h.received[key], f'reliable got nothing on {key}'
         run.h.spin_until(lambda: len(run.h.received['diagnostics']) > n_diag + 2, 10.0)
@@ -629,7 +629,7 @@ def test_every_topic_reaches_reliable_and_best_effort_subscribers(run):
         diag = run.h.messages('diagnostics')[-1]
         timing = next(st for st in diag.status if st.name.endswith(': timing'))
         totals = {kv.key: kv.value for kv in timing.values}
-        keys = [k for k in interface.TOPICS if k not in ('diagnostics', 'clock')]
+        keys = [k for k in contract.TOPICS if k not in ('diagnostics', 'clock')]
         # The totals may count messages still in flight on other topics (no order across
         # topics): wait for them, then the counts must be equal.
         run.h.spin_until(lambda: all(len(run.h.received[k]) >= int(totals[f'messages_{k}'])
@@ -710,10 +710,10 @@ def test_divergence_is_reported_reset_and_streaming_continues(run):
     limit = node_parameters.NodeSettings().divergence_limit * run.params.characteristic_length
     assert np.abs(p).max() <= 1.5 * limit
     run.h.spin_until(lambda: any(
-        d[f'{interface.NODE_NAME}: dynamics'][0] == 2 for d in _diagnostic_levels(run, n_diag)),
+        d[f'{contract.NODE_NAME}: dynamics'][0] == 2 for d in _diagnostic_levels(run, n_diag)),
         5.0)
     levels = _diagnostic_levels(run, n_diag)
-    dyn = [d[f'{interface.NODE_NAME}: dynamics'] for d in levels]
+    dyn = [d[f'{contract.NODE_NAME}: dynamics'] for d in levels]
     assert any(lvl == 2 and 'divergence' in message for lvl, message, _ in dyn), dyn
     log = run.proc.log()
     assert 'numerical divergence' in log and "'epsilon': 0.95" in log, log[-2000:]
@@ -723,7 +723,7 @@ def test_divergence_is_reported_reset_and_streaming_continues(run):
     run.h.set_ok(real_time_factor=1.0, stop_time=stop)
     n_diag = len(run.h.received['diagnostics'])
     run.h.spin_until(lambda: len(run.h.received['diagnostics']) >= n_diag + 2, 10.0)
-    last = _diagnostic_levels(run, n_diag)[-1][f'{interface.NODE_NAME}: dynamics']
+    last = _diagnostic_levels(run, n_diag)[-1][f'{contract.NODE_NAME}: dynamics']
     run.ref.advance_to(stop)
     run.t = stop
     n_expected = sum(len(s) for s in run.ref.samples)

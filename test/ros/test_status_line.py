@@ -1,8 +1,8 @@
 """The console status line: exact text for the cases a person at the console meets."""
 
 from gear_dyn_ros.model import KIND_NAMES
-from gear_dyn_ros.ros.status_line import (event_rates, format_status, si_bytes, si_rate,
-                                          SHORT_KINDS, Status)
+from gear_dyn_ros.ros.node.status_line import (event_rates, format_status, si_bytes, si_rate,
+                                               SHORT_KINDS, Status)
 
 
 def test_impacting_run_while_recording():

@@ -6,8 +6,8 @@ back with mcap and the rclpy-free decoder."""
 from gear_dyn_ros.model import GearParams, Samples, Simulator
 from gear_dyn_ros.recording import cloud_decode
 from gear_dyn_ros.recording.writer import McapRecorder
-from gear_dyn_ros.ros import cloud, frames
-from gear_dyn_ros.ros.messages import to_ns
+from gear_dyn_ros.ros.encoders import cloud, frames
+from gear_dyn_ros.ros.encoders.messages import to_ns
 from gear_dyn_ros.sensors.daq import channel_inputs, Daq, DaqConfig
 from gear_dyn_ros.sensors.live import LiveStreams
 from mcap.reader import make_reader

@@ -1,0 +1,1 @@
+"""Parameter-space exploration on the lane kernel: sweeps, atlases, tiles on Dask, files."""

@@ -1,0 +1,84 @@
+"""The result of a one-parameter sweep, its classification and its files (NPZ, CSV).
+
+Kept apart from the engine (sweep.py) so that readers of sweep files (figures, reports,
+notebooks) need nothing of numba.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import json
+import math
+from typing import Any, Dict, List, Optional
+
+import numpy as np
+
+from ...model.layout import N_STATE
+from ...dynamics import poincare as pc
+from ...dynamics.classify import label_points, spread_ratio
+
+STATUS_OK = 0
+STATUS_DIVERGED = 1
+
+
+@dataclass
+class SweepResult:
+    """Section points per parameter value (NaN-padded) and their classification."""
+
+    name: str
+    values: np.ndarray          # parameter values (SI / dimensionless as in GearParams)
+    d: np.ndarray               # (n, cap) D = delta/b_c at phi = 0
+    v: np.ndarray               # (n, cap) D' = dD/dtau
+    count: np.ndarray           # valid points per value
+    status: np.ndarray          # 0 ok, 1 diverged
+    lyap: Optional[np.ndarray]  # (n, 2) exponent per mesh period and its standard error
+    state_end: Optional[np.ndarray] = None     # (n, N_STATE) model state after each point
+    config: Dict[str, Any] = field(default_factory=dict)
+    elapsed_s: float = 0.0
+
+    @property
+    def period(self) -> np.ndarray:
+        return pc.detect_periods(self.d, self.v)
+
+    @property
+    def labels(self) -> List[str]:
+        return label_points(self.period, self.lyap, self.status, self.spread_ratio)
+
+    @property
+    def spread_ratio(self) -> np.ndarray:
+        """Spread of the later half of each point's section points over the earlier half."""
+        return spread_ratio(self.d, self.v, self.count)
+
+    def save_npz(self, path: str) -> None:
+        np.savez_compressed(path, name=self.name, values=self.values, D=self.d, D_dot=self.v,
+                            count=self.count, status=self.status,
+                            lyapunov=(self.lyap if self.lyap is not None else np.zeros((0, 2))),
+                            period=self.period, labels=np.array(self.labels),
+                            state_end=(self.state_end if self.state_end is not None
+                                       else np.zeros((0, N_STATE))),
+                            config=json.dumps(self.config))
+
+    def save_csv(self, points_path: str, classes_path: str) -> None:
+        """Long CSV of all section points, and one row per value with its class."""
+        with open(points_path, 'w', encoding='utf-8') as f:
+            f.write(f'{self.name},point,D,D_dot\n')
+            for i, val in enumerate(self.values.tolist()):
+                for k in range(int(self.count[i])):
+                    f.write(f'{val!r},{k},{float(self.d[i, k])!r},{float(self.v[i, k])!r}\n')
+        period, labels = self.period, self.labels
+        with open(classes_path, 'w', encoding='utf-8') as f:
+            f.write(f'{self.name},class,period_n,lyapunov_per_period,lyapunov_stderr,points\n')
+            for i, val in enumerate(self.values.tolist()):
+                lam = self.lyap[i].tolist() if self.lyap is not None else (math.nan, math.nan)
+                f.write(f'{val!r},{labels[i]},{int(period[i])},{lam[0]!r},{lam[1]!r},'
+                        f'{int(self.count[i])}\n')
+
+    @classmethod
+    def load_npz(cls, path: str) -> 'SweepResult':
+        z = np.load(path, allow_pickle=False)
+        lyap = z['lyapunov']
+        return cls(name=str(z['name']), values=z['values'], d=z['D'], v=z['D_dot'],
+                   count=z['count'], status=z['status'], lyap=lyap if lyap.size else None,
+                   state_end=(z['state_end'] if 'state_end' in z.files and z['state_end'].size
+                              else None),
+                   config=json.loads(str(z['config'])))

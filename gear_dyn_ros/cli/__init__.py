@@ -1,0 +1,1 @@
+"""Command-line executables: one small ``main()`` per executable named in ``setup.py``."""

@@ -1,0 +1,67 @@
+"""``analyze`` options of the NVH part (nvh_report.py), kept out of cli.py's own logic."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from typing import Any, Callable, Dict, Optional, Union
+
+
+def add_args(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument('--scenario', default=None,
+                    help='scenario YAML for a --direct run (a path or a shipped name such as '
+                    'run_up.yaml): the NVH part only, with a Campbell diagram for a run-up')
+    ap.add_argument('--nvh-duration', type=float, default=0.5,
+                    help='s of simulation time of the --direct NVH run (default 0.5; with '
+                    '--scenario: its duration)')
+    ap.add_argument('--nvh-only', action='store_true',
+                    help='skip the per-segment analysis (a run-up recording has a segment per '
+                    'omega_h update)')
+    ap.add_argument('--no-nvh', action='store_true',
+                    help='skip order tracking, TSA, condition indicators and Campbell diagram')
+
+
+def run(args: argparse.Namespace, params: Callable[[argparse.Namespace], Any], out: str,
+        stem: str) -> Union[None, str, Dict[str, Any]]:
+    """The NVH report (JSON-ready), None when not wanted, ``{'skipped': reason}`` when the
+    input cannot give it, or a one-line reason to fail with when it was all that was asked."""
+    from ..analysis.nvh import report as nvh_report
+    from ..recording.reader import McapReadError
+    if args.no_nvh:
+        return None
+    os.makedirs(out, exist_ok=True)
+    try:
+        if args.direct:
+            scenario = _scenario(args.scenario, params(args))
+            duration = None if scenario is not None else args.nvh_duration
+            inp = nvh_report.simulate(params(args), duration,
+                                      sample_rate=args.sample_rate or 51200.0,
+                                      scenario=scenario)
+        else:
+            inp = nvh_report.from_recording(args.run)
+        report = nvh_report.nvh_analysis(inp, out, stem)
+    except (OSError, ValueError, KeyError, IndexError, TypeError, McapReadError) as exc:
+        if args.nvh_only or (args.direct and args.scenario):
+            return f'NVH analysis: {exc}'
+        # e.g. a recording from before the shaft angles were streamed: the rest stands
+        print(f'NVH part skipped: {exc}')
+        return {'skipped': str(exc)}
+    shafts = report['shafts']
+    for name, s in shafts.items():
+        ind = s.get('indicators')
+        if ind:
+            print(f"{name}: {s['revolutions']} revolutions, RMS {ind['rms']:.4g} m/s^2, "
+                  f"FM0 {ind['fm0']:.3g}, FM4 {ind['fm4']:.3g}, NA4 {ind['na4']:.3g}, "
+                  f"M6A {ind['m6a']:.3g}, SLF {ind['sideband_level_factor']:.3g}")
+    if report['run_up'] and 'campbell_png' in report['run_up']:
+        print(f"run-up omega_h {report['omega_h_min']:g} -> {report['omega_h_max']:g}: "
+              f"{os.path.join(out, report['run_up']['campbell_png'])}")
+    return nvh_report.public(report)
+
+
+def _scenario(name: Optional[str], params: Any) -> Any:
+    if not name:
+        return None
+    from ..scenario.files import resolve
+    from ..scenario.format import Scenario
+    return Scenario.load(resolve(name), params)

@@ -1,0 +1,8 @@
+"""Names of the MCAP metadata records the recorder writes at the start of every file.
+
+The reader, ``analyze`` and ``replay`` find a run's parameters and ground truth by these names.
+"""
+
+PARAMETERS_RECORD = 'gear_dyn_parameters'       # the full parameter set (JSON values)
+RECORDING_RECORD = 'gear_dyn_recording'         # who recorded, when, how
+GROUND_TRUTH_RECORD = 'gear_dyn_ground_truth'   # scenario text and fault values

@@ -1,0 +1,1 @@
+"""Vectorised CDR encoders for the node's messages (no per-sample rclpy objects)."""

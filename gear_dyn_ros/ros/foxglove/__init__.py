@@ -1,0 +1,1 @@
+"""The in-node Foxglove WebSocket server: settings, parameters, layout and the spectrum."""

@@ -1,0 +1,1 @@
+"""The ``gear_dyn`` node: a small :class:`~.sim_node.SimNode` composed of its parts."""

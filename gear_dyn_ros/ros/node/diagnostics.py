@@ -1,0 +1,146 @@
+"""What the node reports on /diagnostics once per wall second, and how it judges it.
+
+Two statuses, so a diagnostic aggregator can group them: ``gear_dyn: timing`` (requested vs
+achieved real-time factor, what was published) and ``gear_dyn: dynamics`` (regime, impact
+rates, excitation and load, numerical health).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Dict, List
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import numpy as np
+
+from ...dynamics.classify import impact_regime, REGIMES  # noqa: F401 (REGIMES re-exported)
+from ...model import Chunk, KIND_NAMES
+
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
+
+# Achieved factor below this fraction of the requested one (over a window) = falling behind.
+BEHIND_FRACTION = 0.95
+
+
+def regime(kind_counts: Dict[int, int]) -> str:
+    """Impact regime (``classify.impact_regime``) from the mesh event counts by kind code."""
+    return impact_regime({KIND_NAMES[k]: c for k, c in kind_counts.items()})
+
+
+@dataclass
+class Window:
+    """Accumulates one diagnostics window (reset after each report)."""
+
+    sim_seconds: float = 0.0
+    samples: int = 0
+    blocks: int = 0
+    events: int = 0
+    kinds: Dict[int, int] = field(default_factory=dict)
+    mesh_kinds: Dict[int, int] = field(default_factory=dict)
+    divergences: int = 0
+    stalls: int = 0
+    behind: int = 0             # ticks that ended more than one chunk late
+    lag_resets: int = 0         # times the pacing gave up catching up
+    max_abs_delta: float = 0.0
+    finite: bool = True
+
+    def add(self, chunk: Chunk) -> None:
+        self.sim_seconds += chunk.t_end - chunk.t_start
+        n = len(chunk.samples)
+        self.samples += n
+        if n:
+            self.blocks += 1
+            d = chunk.samples.delta
+            self.finite &= bool(np.isfinite(chunk.samples.raw).all())
+            self.max_abs_delta = max(self.max_abs_delta, float(np.max(np.abs(d))))
+        ev = chunk.events
+        self.events += len(ev)
+        if len(ev):
+            kinds, counts = np.unique(ev.kind, return_counts=True)
+            for k, c in zip(kinds.tolist(), counts.tolist()):
+                self.kinds[k] = self.kinds.get(k, 0) + c
+            mesh = ev.kind[ev.channel == 0]
+            for k in mesh.tolist():
+                self.mesh_kinds[k] = self.mesh_kinds.get(k, 0) + 1
+
+
+def _kv(key: str, value) -> KeyValue:
+    if isinstance(value, float):
+        value = f'{value:.6g}'
+    return KeyValue(key=key, value=str(value))
+
+
+def build(stamp, window: Window, wall_seconds: float, requested_rtf: float, paused: bool,
+          holding: bool, totals: Dict[str, int], gear: Dict[str, float], b_c: float,
+          hardware_id: str, stalled: bool = False) -> DiagnosticArray:
+    """The /diagnostics message for one window (``stamp``: builtin_interfaces/Time)."""
+    achieved = window.sim_seconds / wall_seconds if wall_seconds > 0 else 0.0
+    timing = DiagnosticStatus(name=f'{hardware_id}: timing', hardware_id=hardware_id)
+    running = not paused and not holding and not stalled
+    behind = running and requested_rtf > 0 and (
+        achieved < BEHIND_FRACTION * requested_rtf or window.lag_resets > 0)
+    if paused:
+        timing.level, timing.message = OK, 'paused'
+    elif stalled:
+        timing.level, timing.message = ERROR, 'stalled: waiting for a parameter change'
+    elif holding:
+        timing.level, timing.message = OK, 'holding at stop_time'
+    elif behind:
+        timing.level = WARN
+        timing.message = (f'falling behind: achieved real-time factor {achieved:.3g} of '
+                          f'{requested_rtf:g} requested')
+    else:
+        timing.level = OK
+        timing.message = ('as fast as possible' if requested_rtf == 0 else
+                          f'real time x{requested_rtf:g}')
+    values: List[KeyValue] = [
+        _kv('real_time_factor_requested', float(requested_rtf)),
+        _kv('real_time_factor_achieved', achieved),
+        _kv('window_wall_s', wall_seconds),
+        _kv('window_sim_s', window.sim_seconds),
+        _kv('samples_in_window', window.samples),
+        _kv('blocks_in_window', window.blocks),
+        _kv('late_ticks_in_window', window.behind),
+        _kv('lag_resets_in_window', window.lag_resets),
+    ]
+    values += [_kv(k, v) for k, v in totals.items()]
+    timing.values = values
+
+    dyn = DiagnosticStatus(name=f'{hardware_id}: dynamics', hardware_id=hardware_id)
+    reg = regime(window.mesh_kinds)
+    per_s = window.sim_seconds if window.sim_seconds > 0 else float('nan')
+    if window.stalls or stalled:
+        # Stays ERROR (not just for the window of the divergence) until a parameter changes.
+        dyn.level, dyn.message = ERROR, ('stalled: the rest state itself diverges at these '
+                                         'parameters; change a parameter to go on')
+    elif window.divergences or not window.finite:
+        dyn.level = ERROR
+        dyn.message = (f'numerical divergence ({window.divergences} in window): state reset '
+                       'to static equilibrium')
+    else:
+        dyn.level, dyn.message = OK, reg if running else f'{reg} (not running)'
+    dvals = [_kv('regime', reg)]
+    for code, name in KIND_NAMES.items():
+        rate = window.kinds.get(code, 0) / per_s if window.sim_seconds > 0 else 0.0
+        dvals.append(_kv(f'{name}_per_s', float(rate)))
+    dvals += [
+        _kv('events_in_window', window.events),
+        _kv('divergences_in_window', window.divergences),
+        _kv('state_finite', bool(window.finite)),
+        _kv('max_abs_delta_over_b_c', window.max_abs_delta / b_c),
+    ]
+    dvals += [_kv(k, v) for k, v in gear.items()]
+    dyn.values = dvals
+    msg = DiagnosticArray(status=[timing, dyn])
+    msg.header.stamp = stamp
+    return msg
+
+
+def extra_status(name: str, hardware_id: str, level: int, message: str,
+                 values: Dict[str, str]) -> DiagnosticStatus:
+    """A status contributed by another part of the node (e.g. the recorder): level 0/1/2."""
+    return DiagnosticStatus(name=f'{hardware_id}: {name}', hardware_id=hardware_id,
+                            level=(OK, WARN, ERROR)[min(max(int(level), 0), 2)],
+                            message=message, values=[_kv(k, v) for k, v in values.items()])

@@ -1,0 +1,252 @@
+"""The ``scenario`` parameter: a YAML scenario (gear_dyn_ros/scenario/format.py) driving the node.
+
+Why through the parameter services: every scripted change is a ``set_parameters_atomically``
+on the node itself, so it takes the node's one validation path (ParameterRouter), appears on
+``/parameter_events`` and in the recording exactly like a user's change, and reads back with
+``ros2 param get``.  *When* a change applies is :class:`~gear_dyn_ros.scenario.offline.
+ScenarioCursor`'s rule, shared with the offline driver: the node cuts its pieces at every
+boundary (update grid and jumps) and applies the values there, at the first RK4 step boundary
+at or after that time, so a node run equals ``scenario_run.run_scenario`` bit for bit.
+
+Choices (docs/nvh.md): the scenario's values at its t = 0 are set before the Simulator is
+built (it starts at rest in their static equilibrium, like the offline driver); after the end
+the last values hold; setting ``scenario`` live starts the new file with its clock at the
+current simulation time ('' stops it, values hold); a user's change to a scripted parameter
+holds until the scenario next changes that parameter (its next update for a ramp).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Dict, List, Optional, Tuple
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ... import contract
+from ...model import GearParams, pinion_torque
+from ...model.params import FAULTS
+from ...scenario.format import RESERVED_FAULTS, Scenario, ScenarioError
+from ...scenario.files import resolve, shipped
+from ...scenario.offline import ScenarioCursor
+from .. import parameters
+
+PARAMETER = 'scenario'
+WARN_THROTTLE_S = 5.0
+# A boundary counts as reached within this fraction of an RK4 step (Simulator.advance's own
+# rounding tolerance), plus the rounding of t itself.
+STEP_TOLERANCE = 1e-9
+
+
+def load(value: str, params: GearParams) -> Tuple[Scenario, str, str]:
+    """(scenario, resolved path, file text); ScenarioError ('file:line: ...') if bad."""
+    path = resolve(value)
+    try:
+        with open(path, 'r', encoding='utf-8') as f:
+            text = f.read()
+    except OSError as e:
+        raise ScenarioError(f'{path}: cannot read the scenario: {e.strerror} (a path, or one '
+                            f'of the shipped scenarios {shipped()})') from None
+    return Scenario.from_text(text, params, source=path), path, text
+
+
+def fault_names() -> Tuple[str, ...]:
+    """The model's fault parameters (crack, pitting, run-out): its own list, model.params."""
+    return FAULTS
+
+
+def active_faults(gear: GearParams) -> str:
+    """The faults in force, e.g. 'pinion_fault_tooth=3 pinion_fault_severity=0.2'; 'none'."""
+    names = fault_names()
+    out = []
+    for n in names:
+        if n.endswith(('_severity', '_amplitude', '_runout')) and getattr(gear, n):
+            prefix = n if n.endswith('_runout') else n.rsplit('_', 1)[0]
+            out.append(' '.join(f'{m}={getattr(gear, m):g}' for m in names
+                                if m.startswith(prefix)))
+    return '; '.join(out) or 'none'
+
+
+class _Active:
+    """One running scenario: its file, its clock origin and its cursor."""
+
+    def __init__(self, scenario: Scenario, path: str, text: str, t_offset: float) -> None:
+        self.scenario, self.path, self.text = scenario, path, text
+        self.t_offset = t_offset
+        # the scenario runs on after its duration only as 'hold the last values'
+        self.cursor = ScenarioCursor(scenario, skip=())
+
+
+class ScenarioDriver:
+    """Router participant for ``scenario``, and the per-piece hooks of the node's loop."""
+
+    names = frozenset({PARAMETER})
+
+    def __init__(self, node: Node) -> None:
+        """At start-up, before the Simulator exists: load the file given with -p and set its
+        values at t = 0 as the node's parameters (ValueError, exit 2, if that fails)."""
+        self._node = node
+        self._active: Optional[_Active] = None
+        self._pending: Dict[str, Any] = {}
+        self.applying = False           # inside a scripted set_parameters (commit: no rebase)
+        self.applied = 0                # scripted change sets accepted
+        self.rejected = 0               # ... refused by the node's validation
+        self.last_rejection = ''
+        self.unapplied: Tuple[str, ...] = ()
+        value = node.get_parameter(PARAMETER).value
+        if value:
+            scenario, path, text = load(value, parameters.read(node, GearParams))
+            self._active = _Active(scenario, path, text, 0.0)
+            start = self._applicable(self._active.cursor.start(), warn=True)
+            if start:
+                result = node.set_parameters_atomically(self._with_torque(start))
+                if not result.successful:
+                    raise ValueError(f'scenario {path}: its values at t = 0 are refused: '
+                                     f'{result.reason}')
+            node.get_logger().info(f'scenario {path} ({scenario.name or "unnamed"}, '
+                                   f'{scenario.duration:g} s) scripts '
+                                   + ', '.join(scenario.names))
+
+    # -- the parameter -----------------------------------------------------------------------
+    def prepare(self, changes: Dict[str, Parameter]) -> Optional[_Active]:
+        value = changes[PARAMETER].value
+        if not isinstance(value, str):
+            raise ValueError(f'{PARAMETER}: a string (path or shipped name), got {value!r}')
+        if not value:
+            return None
+        sim = self._node.simulator
+        scenario, path, text = load(value, sim.params)
+        return _Active(scenario, path, text, sim.t)
+
+    def commit(self, plan: Optional[_Active]) -> None:
+        """Start (or stop) at the current simulation time; the values at the new scenario's
+        t = 0 are set at the next piece (a set cannot run inside this callback)."""
+        self._active = plan
+        self._pending = {}
+        if plan is None:
+            self._node.get_logger().info('scenario stopped: the scripted values hold')
+            return
+        self._pending = self._applicable(plan.cursor.start(), warn=True)
+        self._node.get_logger().info(f'scenario {plan.path} started at t = {plan.t_offset:.6g}'
+                                     ' s of simulation time')
+        recording = getattr(self._node, 'recording', None)
+        if recording is not None:
+            recording.add_metadata(self.records())
+
+    # -- the loop's hooks --------------------------------------------------------------------
+    def _tolerance(self) -> float:
+        sim = self._node.simulator
+        step_s = sim.step / sim.derived.omega_n
+        return STEP_TOLERANCE * step_s + 4e-16 * (1.0 + abs(sim.t))
+
+    def apply_due(self) -> None:
+        """Before each piece: set every scripted change due at the current time."""
+        active = self._active
+        if active is None:
+            return
+        s = self._node.simulator.t - active.t_offset
+        changes = self._pending
+        self._pending = {}
+        changes.update(self._applicable(active.cursor.pass_until(s + self._tolerance())))
+        if changes:
+            self._set(changes)
+
+    def limit(self, length: float) -> float:
+        """A piece ends at the next scenario boundary at the latest."""
+        active = self._active
+        if active is None:
+            return length
+        p = active.cursor.next_boundary()
+        if p is None:
+            return length
+        return min(length, max(0.0, active.t_offset + p - self._node.simulator.t))
+
+    def _applicable(self, changes: Dict[str, Any], warn: bool = False) -> Dict[str, Any]:
+        """The changes the node has parameters for (reserved fault names wait for the model)."""
+        declared = {n: v for n, v in changes.items() if self._node.has_parameter(n)}
+        skipped = tuple(sorted(set(changes) - set(declared)))
+        if skipped and warn:
+            self.unapplied = tuple(sorted(set(self.unapplied) | set(skipped)))
+            self._node.get_logger().warn(
+                f'scenario: {", ".join(skipped)} not applied (no such parameter in this '
+                'model)')
+        return declared
+
+    def _with_torque(self, changes: Dict[str, Any]) -> List[Parameter]:
+        """f_m and pinion_torque together at start-up, consistent (the router does it live)."""
+        params = [Parameter(n, value=v) for n, v in changes.items()]
+        if 'f_m' in changes:
+            gear = parameters.read(self._node, GearParams).with_changes(f_m=changes['f_m'])
+            params.append(Parameter('pinion_torque', value=pinion_torque(gear)))
+        return params
+
+    def _set(self, changes: Dict[str, Any]) -> None:
+        self.applying = True
+        try:
+            result = self._node.set_parameters_atomically(
+                [Parameter(n, value=v) for n, v in changes.items()])
+        finally:
+            self.applying = False
+        if result.successful:
+            self.applied += 1
+            return
+        self.rejected += 1
+        self.last_rejection = f't = {self._node.simulator.t:.6f} s: {result.reason}'
+        self._node.get_logger().error(f'scenario change {changes} refused: {result.reason}',
+                                      throttle_duration_sec=WARN_THROTTLE_S)
+
+    # -- ground truth --------------------------------------------------------------------------
+    def status(self) -> Tuple[int, str, Dict[str, Any]]:
+        """(level, message, values) of the ``ground truth`` diagnostics status."""
+        sim = self._node.simulator
+        gear = sim.params
+        values: Dict[str, Any] = {'active_faults': active_faults(gear)}
+        values.update({f'fault_{n}': getattr(gear, n) for n in fault_names()})
+        values['scripted_changes_applied'] = self.applied
+        values['scripted_changes_rejected'] = self.rejected
+        active = self._active
+        level = 1 if self.rejected or self.unapplied else 0
+        faults = values['active_faults']
+        if active is None:
+            values['scenario'] = ''
+            return level, f'no scenario; faults: {faults}', values
+        sc = active.scenario
+        s = sim.t - active.t_offset
+        ended = s >= sc.duration
+        values.update({'scenario': sc.name, 'scenario_file': active.path,
+                       'scenario_time_s': s, 'scenario_started_at_s': active.t_offset,
+                       'scenario_duration_s': sc.duration,
+                       'scenario_state': 'ended: last values hold' if ended else 'running'})
+        for name, value in active.cursor.values.items():
+            values[f'scripted_{name}'] = value
+        for name, steps in sc.active_at(s).items():
+            values[f'step_{name}'] = '; '.join(steps)
+        if self.unapplied:
+            values['not_applied'] = ', '.join(self.unapplied)
+        if self.last_rejection:
+            values['last_rejection'] = self.last_rejection
+        what = (f'scenario {sc.name or active.path} ' +
+                ('ended, holding the last values' if ended else f'at {s:.3f} s of '
+                 f'{sc.duration:g} s') + f'; faults: {faults}')
+        return level, what, values
+
+    def records(self) -> Dict[str, Dict[str, str]]:
+        """MCAP metadata: the scenario file and the fault values, as of now."""
+        sim = self._node.simulator
+        gear = sim.params
+        active = self._active
+        data = {
+            'written_at_sim_time_s': repr(sim.t),
+            'faults': json.dumps({n: getattr(gear, n) for n in fault_names()}),
+            'scenario_path': active.path if active else '',
+            'scenario_name': active.scenario.name if active else '',
+            'scenario_started_at_s': repr(active.t_offset) if active else '',
+            'scenario_text': active.text if active else '',
+            'scripted': json.dumps(list(active.scenario.names) if active else []),
+            'not_applied': json.dumps(list(self.unapplied)),
+        }
+        if active is not None:
+            # names the scenario format reserves but this model lacks, with their values
+            reserved = {n: v for n, v in active.cursor.values.items() if n in RESERVED_FAULTS}
+            data['scripted_reserved'] = json.dumps(reserved)
+        return {contract.GROUND_TRUTH_RECORD: data}
