@@ -14,6 +14,7 @@ import pytest
 
 from gear_dyn_ros.dynamics import classify as cl
 from gear_dyn_ros.analysis import reproduce as rp
+from gear_dyn_ros.analysis.reproduce import claims, measures, report
 from gear_dyn_ros.analysis.explore.sweep import SweepResult
 
 STEP = 0.01
@@ -119,7 +120,7 @@ def test_the_crafted_world_agrees_with_every_claim(agreeing):
 def test_1t_below_the_jump_needs_95_percent(agreeing, bad, want):
     ranges = FIG2 + [(0.2 + STEP * k, 0.2 + STEP * (k + 1), '2T') for k in range(bad)]
     f2 = crafted(_labels(ranges), levels=_fig2_levels())      # 22 points below 0.42
-    assert _verdict(rp._one_t_below_jump, {'fig02_up': f2}, {}) is want
+    assert _verdict(claims._one_t_below_jump, {'fig02_up': f2}, {}) is want
 
 
 @pytest.mark.parametrize('jump,want', [(0.3, True), (0.06, True), (0.04, False),
@@ -127,26 +128,26 @@ def test_1t_below_the_jump_needs_95_percent(agreeing, bad, want):
 def test_jump_must_stand_out_at_0425(agreeing, jump, want):
     f2 = crafted(_labels(FIG2), levels=_fig2_levels(jump))
     sw = {'fig02_up': f2, 'fig02_down': f2}
-    assert _verdict(rp._jump_at_0425, sw, {}) is want
+    assert _verdict(claims._jump_at_0425, sw, {}) is want
 
 
 @pytest.mark.parametrize('upto,want', [(0.62, True), (0.61, False)])
 def test_2t_range_needs_half_of_its_points(upto, want):
     # [0.425, 0.8) holds 37 points (0.43 .. 0.79): 2T on 19 of them is half, on 18 not.
     f2 = crafted(_labels([(0.43, upto, '2T')]))
-    assert _verdict(rp._two_t_range, {'fig02_up': f2}, {}) is want
+    assert _verdict(claims._two_t_range, {'fig02_up': f2}, {}) is want
 
 
 @pytest.mark.parametrize('onset,want', [(1.15, True), (1.1, True), (1.09, False),
                                         (1.25, True), (1.26, False)])
 def test_long_1t_range_then_chaos_from_1p15(onset, want):
     f2 = crafted(_labels([(onset, 1.5, 'chaotic')]))
-    assert _verdict(rp._long_one_t_then_chaos, {'fig02_up': f2}, {}) is want
+    assert _verdict(claims._long_one_t_then_chaos, {'fig02_up': f2}, {}) is want
 
 
 def test_long_1t_range_needs_80_percent_1t():
     f2 = crafted(_labels([(0.8, 0.88, '2T'), (1.15, 1.5, 'chaotic')]))       # 8 of 35
-    assert _verdict(rp._long_one_t_then_chaos, {'fig02_up': f2}, {}) is False
+    assert _verdict(claims._long_one_t_then_chaos, {'fig02_up': f2}, {}) is False
 
 
 @pytest.mark.parametrize('kind,upto,want', [
@@ -155,7 +156,7 @@ def test_long_1t_range_needs_80_percent_1t():
 def test_nonperiodic_up_to_1p5(kind, upto, want):
     # [1.15, 1.5) holds 35 points: 18 nonperiodic is half; 'unresolved' does not count.
     f2 = crafted(_labels([(1.15, upto, kind)]))
-    assert _verdict(rp._nonperiodic_to_1p5, {'fig02_up': f2}, {}) is want
+    assert _verdict(claims._nonperiodic_to_1p5, {'fig02_up': f2}, {}) is want
 
 
 @pytest.mark.parametrize('width,want', [(3, True), (2, False)])
@@ -163,18 +164,18 @@ def test_periodic_windows_need_three_consecutive_points(width, want):
     window = (1.5, 1.5 + STEP * width, '3T')
     f2 = crafted(_labels([(1.15, 1.5, 'chaotic'), window,
                           (1.5 + STEP * width, 2.05, 'chaotic')]))
-    assert _verdict(rp._periodic_windows, {'fig02_up': f2}, {}) is want
+    assert _verdict(claims._periodic_windows, {'fig02_up': f2}, {}) is want
 
 
 def test_periodic_windows_need_chaos_around_them():
     f2 = crafted(_labels([(1.5, 1.6, '3T')]))
-    assert _verdict(rp._periodic_windows, {'fig02_up': f2}, {}) is False
+    assert _verdict(claims._periodic_windows, {'fig02_up': f2}, {}) is False
 
 
 @pytest.mark.parametrize('count,want', [(3, True), (2, False)])
 def test_7t_needs_three_points(count, want):
     f2 = crafted(_labels([(1.6, 1.6 + STEP * count, '7T'), (1.4, 1.6, 'chaotic')]))
-    assert _verdict(rp._seven_t, {'fig02_up': f2}, {}) is want
+    assert _verdict(claims._seven_t, {'fig02_up': f2}, {}) is want
 
 
 @pytest.mark.parametrize('at,want', [(2.05, True), (2.08, True), (2.09, False),
@@ -183,12 +184,12 @@ def test_2t_gives_way_to_1t_at_2p05(at, want):
     # The transition is midway between the last 2T (at - 0.01) and the first 1T (at); it
     # must lie within 0.03 of 2.05.
     f2 = crafted(_labels([(1.9, at, '2T')]))
-    assert _verdict(rp._two_t_to_one_t, {'fig02_up': f2}, {}) is want
+    assert _verdict(claims._two_t_to_one_t, {'fig02_up': f2}, {}) is want
 
 
 def test_2t_to_1t_needs_90_percent_1t_above():
     f2 = crafted(_labels([(1.9, 2.05, '2T'), (2.1, 2.13, 'chaotic')]))    # 3 of 26 above
-    assert _verdict(rp._two_t_to_one_t, {'fig02_up': f2}, {}) is False
+    assert _verdict(claims._two_t_to_one_t, {'fig02_up': f2}, {}) is False
 
 
 @pytest.mark.parametrize('key,want', [('fig03', '1T-periodic'), ('fig04', 'chaotic'),
@@ -222,7 +223,7 @@ BACKLASH = ('fig11_b10um', 'fig02_up', 'fig11_b80um', 'fig11_b120um')
 ])
 def test_chaos_narrows_as_zeta_grows(agreeing, ranges, want):
     sweeps = _width_sweeps(ranges, ZETA, agreeing)
-    assert _verdict(rp._chaos_narrows_with_zeta, sweeps, {}) is want
+    assert _verdict(claims._chaos_narrows_with_zeta, sweeps, {}) is want
 
 
 @pytest.mark.parametrize('ranges,want', [
@@ -232,12 +233,12 @@ def test_chaos_narrows_as_zeta_grows(agreeing, ranges, want):
 ])
 def test_chaos_expands_with_backlash(agreeing, ranges, want):
     sweeps = _width_sweeps(ranges, BACKLASH, agreeing)
-    assert _verdict(rp._chaos_grows_with_backlash, sweeps, {}) is want
+    assert _verdict(claims._chaos_grows_with_backlash, sweeps, {}) is want
 
 
 def test_chaotic_width_counts_only_chaotic_points():
     res = crafted(_labels([(1.0, 1.1, 'chaotic'), (1.1, 1.3, 'quasi-periodic')]))
-    assert rp._width(res) == pytest.approx(10 * STEP)
+    assert measures._width(res) == pytest.approx(10 * STEP)
 
 
 @pytest.mark.parametrize('motion,regime,want', [
@@ -246,7 +247,7 @@ def test_chaotic_width_counts_only_chaotic_points():
 def test_heavy_load_at_1p4_is_1t_without_impact(agreeing, motion, regime, want):
     _, points = agreeing
     pts = {**points, 'fig07': _point(motion, regime, separation=0.0)}
-    assert _verdict(rp._heavy_1p4_no_impact, {}, pts) is want
+    assert _verdict(claims._heavy_1p4_no_impact, {}, pts) is want
 
 
 @pytest.mark.parametrize('regime,light,want', [
@@ -255,7 +256,7 @@ def test_heavy_load_at_1p4_is_1t_without_impact(agreeing, motion, regime, want):
 def test_light_load_at_1p4_impacts_with_a_larger_spectrum(agreeing, regime, light, want):
     _, points = agreeing
     pts = {**points, 'fig08': _point('2T-periodic', regime, amplitude=light)}
-    assert _verdict(rp._light_1p4_impacts_louder, {}, pts) is want
+    assert _verdict(claims._light_1p4_impacts_louder, {}, pts) is want
 
 
 @pytest.mark.parametrize('seq,want', [
@@ -268,14 +269,14 @@ def test_quasi_periodic_to_chaos_as_backlash_grows(agreeing, seq, want):
     pts = dict(points)
     for key, motion in zip(('fig12', 'fig13', 'fig14', 'fig15'), seq):
         pts[key] = _point(motion)
-    assert _verdict(rp._quasi_to_chaos_with_backlash, {}, pts) is want
+    assert _verdict(claims._quasi_to_chaos_with_backlash, {}, pts) is want
 
 
 def test_markdown_counts_the_agreeing_claims(agreeing):
     sweeps, points = agreeing
     rows = rp.evaluate(sweeps, {**points, 'fig05': _point('chaotic')})
     result = {'settings': rp.QUICK.__dict__, 'claims': rows, 'elapsed_s': 1.0,
-              'sweep_summary': {k: rp._summary(v) for k, v in sweeps.items()}, 'figures': []}
+              'sweep_summary': {k: report._summary(v) for k, v in sweeps.items()}, 'figures': []}
     md = rp.markdown(result)
     assert '18 of 19 claims agree.' in md
     assert '| 5 | omega_h = 1.77: 6T-periodic | chaotic' in md

@@ -13,7 +13,7 @@ import numpy as np
 
 from .figures import (_ensure_dir, _headline, _plain, D_LABEL, DDOT_LABEL, plt,
                       section_caption)
-from ..run.analyze import IMPACT_KINDS
+from ..run.segments import IMPACT_KINDS
 
 
 def _force_panel(ax, pl: Dict[str, Any], periods: int) -> None:

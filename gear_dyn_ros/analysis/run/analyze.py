@@ -4,10 +4,11 @@ Recordings and direct Simulator runs are turned into the same :class:`RunArrays`
 the ROS interface carries them) and go through the one function :func:`analyze_arrays`, so a
 recording and a direct run with the same parameters are analysed identically.
 
-The steps, each a function below: drop the transient (:func:`_analysis_window`), find the
-period of the Poincare points (:func:`_section`), take the spectrum over whole mesh periods and
-check it against that period (:func:`_spectrum`), estimate the largest Lyapunov exponent from
-the model (:func:`_exponent`), count the contact events (:func:`_impacts`), and label the motion
+The steps, each a function below or, where a compact recording's analysis takes the same step,
+in :mod:`.segments`: drop the transient (:func:`_analysis_window`), find the period of the
+Poincare points (:func:`_section`), take the spectrum over whole mesh periods and check it
+against that period (:func:`_spectrum`), estimate the largest Lyapunov exponent from the model
+(:func:`_exponent`), count the contact events (:func:`_impacts`), and label the motion
 (:func:`_classification`).  The labels, regimes and every threshold are those of
 :mod:`classify`; the evidence is kept in the report.  An nT period found in the section must be
 confirmed by the spectrum over a multiple of n mesh periods (power on the omega_h/n lattice,
@@ -32,10 +33,9 @@ from ...dynamics import classify as cl
 from ...dynamics import poincare as pc
 from ...dynamics.lyapunov import gear_exponent
 from ...dynamics.spectrum import amplitude_spectrum, find_lines, Spectrum, spectral_period_check
-
-DEFAULT_TRANSIENT = 300     # mesh periods discarded at the start of every segment
-MIN_PERIODS = 32            # shortest analysis window accepted after the transient
-IMPACT_KINDS = ('drive_contact_loss', 'drive_impact', 'back_impact', 'back_release')
+from .segments import (_classification, _section, _spectrum_periods, contact_counts,
+                       DEFAULT_TRANSIENT, report_head, segment_bounds, window_start)
+from .segments import IMPACT_KINDS  # noqa: F401 (re-exported)
 
 
 @dataclass
@@ -126,7 +126,6 @@ def recording_segments(path: str, split_on: Sequence[str] = ()) -> List[RunArray
         s = run.samples()
         p = run.poincare()
         e = run.events()
-    from .compact import segment_bounds
     bounds = segment_bounds(values, changes, set(PARAM_NAMES) | {'sample_rate'} | set(split_on))
     t_first = float(s.t[0]) if len(s.t) else 0.0
     out = []
@@ -176,16 +175,8 @@ def _impacts(run: RunArrays, periods: float, backlash_m: float) -> dict:
     """Tooth-contact statistics by kind and the impact regime (``classify.impact_regime``)."""
     d_min = float(np.min(run.delta)) if run.delta.size else math.nan
     separated = np.abs(run.delta) < backlash_m
-    kinds = np.asarray(run.event_kind, dtype=object)
-    chans = np.asarray(run.event_channel, dtype=object)
-    mesh = chans == 'mesh'
-    counts = {k: int(np.sum(mesh & (kinds == k))) for k in IMPACT_KINDS}
-    vel = {}
-    for k in ('drive_impact', 'back_impact'):
-        sel = mesh & (kinds == k)
-        vel[k] = float(np.mean(np.abs(run.event_velocity[sel]))) if np.any(sel) else None
-    bearing = {c: int(np.sum((chans == c) & (kinds == 'bearing_contact')))
-               for c in CHANNEL_NAMES[1:]}
+    counts, vel, bearing = contact_counts(run.event_kind, run.event_channel,
+                                          run.event_velocity)
     regime = cl.impact_regime(counts, separated=bool(d_min < backlash_m))
     return {
         'regime': regime, 'regime_meaning': cl.REGIME_MEANING[regime], 'counts': counts,
@@ -195,21 +186,6 @@ def _impacts(run: RunArrays, periods: float, backlash_m: float) -> dict:
         'max_separation_m': max(0.0, backlash_m - d_min) if math.isfinite(d_min) else None,
         'separated_time_fraction': float(np.mean(separated)) if separated.size else None,
     }
-
-
-def _curve_gap(dd: np.ndarray, vv: np.ndarray) -> float:
-    """Largest gap between angle-sorted section points / spread: small on a closed curve."""
-    if dd.size < 8:
-        return math.nan
-    size = max(np.ptp(dd), np.ptp(vv))
-    if size <= 0:
-        return 0.0
-    ang = np.arctan2((vv - vv.mean()) / max(np.ptp(vv), 1e-300),
-                     (dd - dd.mean()) / max(np.ptp(dd), 1e-300))
-    o = np.argsort(ang)
-    x, y = dd[o], vv[o]
-    gaps = np.hypot(np.diff(np.r_[x, x[0]]), np.diff(np.r_[y, y[0]]))
-    return float(np.max(gaps) / size)
 
 
 @dataclass
@@ -223,20 +199,6 @@ class _Window:
     notes: List[str]
 
 
-def window_start(t_start: float, t_end: float, transient_periods: int,
-                 period: float) -> Tuple[float, List[str]]:
-    """Where the analysis of a segment starts: after the transient (or, for a short segment,
-    after its first half), with the note saying so (full-rate and compact segments alike)."""
-    # Half a period more: a run from phi = 0 has its section points at whole periods, and a
-    # window edge on one of them would make ns-rounded recorded stamps decide its inclusion.
-    t0 = t_start + (transient_periods + 0.5) * period
-    if (t_end - t0) / period >= MIN_PERIODS:
-        return t0, []
-    return t_start + 0.5 * (t_end - t_start), [
-        f'segment too short for a {transient_periods}-period transient: the first half is '
-        'discarded instead']
-
-
 def _analysis_window(run: RunArrays, transient_periods: int, period: float) -> _Window:
     """Drop the transient (or, for a short segment, its first half)."""
     t_end = float(run.t[-1]) if run.t.size else run.t_start
@@ -244,23 +206,6 @@ def _analysis_window(run: RunArrays, transient_periods: int, period: float) -> _
     win = run.window(t0, math.inf)
     avail = (t_end - float(win.t[0])) / period if win.t.size else 0.0
     return _Window(win, t0, avail, int(math.floor(avail + 1e-9)), notes)
-
-
-def _section(D: np.ndarray, V: np.ndarray, n_max: int, rtol: float, atol: float) -> dict:
-    """Period of the Poincare points, their curve gap and their spread ratio."""
-    section = pc.analyse_section(D, V, n_max, rtol, atol)
-    section['curve_gap'] = _curve_gap(D, V)
-    section['spread_ratio_late_early'] = float(cl.spread_ratio(D, V))
-    return section
-
-
-def _spectrum_periods(n: int, whole_periods: int) -> int:
-    """Record length: a multiple of n for an nT orbit, of 12 otherwise (when long enough)."""
-    if n > 0:
-        return n * (whole_periods // n)
-    if whole_periods >= 48:
-        return 12 * (whole_periods // 12)
-    return whole_periods
 
 
 def _broadband_fraction(spec: Spectrum, lines: List[dict]) -> float:
@@ -311,23 +256,6 @@ def _exponent(w: _Window, params: GearParams, periods: int,
     return gear_exponent(params, y0, periods, discard)
 
 
-def _classification(section: dict, lyap: Optional[dict], spectral: dict, regime: str,
-                    rtol: float, atol: float, n_max: int) -> dict:
-    """The motion label and the evidence for it (``classify.motion``)."""
-    n = section['period']
-    lam = lyap['per_mesh_period'] if lyap else math.nan
-    err = lyap['per_mesh_period_stderr'] if lyap else math.nan
-    label = cl.long_label(cl.motion(max(n, 0), lam, err, section['spread_ratio_late_early']))
-    return {
-        'motion': label, 'period_n': n if n > 0 else None,
-        'consistent_with_spectrum': cl.spectrum_consistency(
-            n, spectral['check'], spectral['aliased'], cl.is_chaotic_exponent(lam, err)),
-        'lyapunov_per_mesh_period': lam, 'lyapunov_stderr': err,
-        'impact_regime': regime,
-        'thresholds': cl.thresholds(rtol, atol, n_max),
-    }
-
-
 def _response_si(win: RunArrays) -> dict:
     """Extremes and RMS of the response in SI."""
     force = win.mesh_force if win.mesh_force is not None and win.mesh_force.size else None
@@ -337,25 +265,6 @@ def _response_si(win: RunArrays) -> dict:
         'delta_dot_max_abs_m_per_s': float(np.max(np.abs(win.delta_dot))),
         'mesh_force_min_N': float(np.min(force)) if force is not None else None,
         'mesh_force_max_N': float(np.max(force)) if force is not None else None,
-    }
-
-
-def report_head(source: str, t_start: float, t_end: float, t0: float, transient_periods: int,
-                periods: float, changes: Any, params: GearParams, classification: Dict[str, Any],
-                section: Dict[str, Any], D: np.ndarray, V: np.ndarray) -> Dict[str, Any]:
-    """The keys every segment report starts with (full-rate and compact recordings alike)."""
-    d = derive(params)
-    return {
-        'source': source,
-        'segment': {'t_start_s': t_start, 't_end_s': t_end, 'analysed_from_s': t0,
-                    'transient_periods': transient_periods, 'analysed_periods': periods,
-                    'parameter_changes_at_start': changes},
-        'parameters': dict(params.to_dict()),
-        'mesh_frequency_hz': d.mesh_frequency_hz, 'mesh_period_s': d.mesh_period,
-        'omega_n_rad_per_s': d.omega_n, 'b_c_m': d.b_c,
-        'classification': classification,
-        'poincare': {**section, 'D_dimensionless': D[:64].tolist(),
-                     'D_dot_dimensionless': V[:64].tolist()},
     }
 
 

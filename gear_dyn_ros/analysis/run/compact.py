@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -40,6 +40,8 @@ from ...dynamics import classify as cl
 from ...dynamics import poincare as pc
 from ...dynamics.lyapunov import gear_exponent
 from ...dynamics.spectrum import amplitude_spectrum, find_lines, Spectrum, spectral_period_check
+from .segments import (_classification, _section, _spectrum_periods, contact_counts,
+                       report_head, segment_bounds, window_start)
 
 REPLAY_TOLERANCE_BC = 1e-9      # replayed vs recorded section point, in b_c
 REPLAY_RATE = 1000.0            # [Hz] sample grid of the replay (only its state is used)
@@ -73,19 +75,6 @@ def is_compact(run: Any) -> bool:
     """A RunReader without full-rate samples but with section points (and maybe DAQ)."""
     from ...recording.reader import POINCARE_TOPIC, SAMPLES_TOPIC
     return SAMPLES_TOPIC not in run.topics and POINCARE_TOPIC in run.topics
-
-
-def segment_bounds(values: Dict[str, Any], changes: Sequence[Tuple[float, Dict[str, Any]]],
-                   keys: set) -> List[Tuple[float, Dict[str, Any]]]:
-    """(start time, changed values) of every constant-parameter segment (first at -inf)."""
-    bounds: List[Tuple[float, Dict[str, Any]]] = [(-math.inf, {})]
-    current = dict(values)
-    for t_c, change in changes:         # only real changes cut (re-announced values do not)
-        relevant = {k: v for k, v in change.items() if k in keys and current.get(k) != v}
-        if relevant:
-            current.update(relevant)
-            bounds.append((float(t_c), relevant))
-    return bounds
 
 
 def compact_segments(path: str) -> List[CompactRun]:
@@ -196,16 +185,7 @@ def _impacts(seg: CompactRun, t0: float, periods: float, backlash_m: float) -> d
     sel = seg.event_t >= t0
     kinds, chans = seg.event_kind[sel], seg.event_channel[sel]
     vel = seg.event_velocity[sel]
-    mesh = chans == 'mesh'
-    from .analyze import IMPACT_KINDS
-    counts = {k: int(np.sum(mesh & (kinds == k))) for k in IMPACT_KINDS}
-    speeds = {}
-    for k in ('drive_impact', 'back_impact'):
-        m = mesh & (kinds == k)
-        speeds[k] = float(np.mean(np.abs(vel[m]))) if np.any(m) else None
-    from ...model import CHANNEL_NAMES
-    bearing = {c: int(np.sum((chans == c) & (kinds == 'bearing_contact')))
-               for c in CHANNEL_NAMES[1:]}
+    counts, speeds, bearing = contact_counts(kinds, chans, vel)
     sec_d = seg.poincare_delta[seg.poincare_t >= t0]
     d_known = np.concatenate([sec_d, seg.event_delta[sel]])
     d_min = float(np.min(d_known)) if d_known.size else math.nan
@@ -232,7 +212,6 @@ def _spectrum(seg: CompactRun, t0: float, n: int, whole: int, max_ratio: float,
     band = band_limit_ratio(rate, d.mesh_frequency_hz)
     top = min(max_ratio, band)
     avail = int(math.floor((float(seg.daq_t[-1]) - t0) / d.mesh_period + 1e-9))
-    from .analyze import _spectrum_periods
     periods = _spectrum_periods(n, min(whole, avail))
     if periods < 1:
         notes.append('the DAQ channels end before the analysis window: no spectrum')
@@ -265,7 +244,6 @@ def analyze_compact(seg: CompactRun, transient_periods: int = 300,
                     n_max: int = pc.N_MAX, rtol: float = pc.RTOL, atol: float = pc.ATOL,
                     max_ratio: float = 4.0) -> Dict[str, Any]:
     """The report of one compact segment, with the keys of ``analyze.analyze_arrays``."""
-    from .analyze import _classification, _section, report_head, window_start
     params = seg.params
     d = derive(params)
     b_c, w_n, period = d.b_c, d.omega_n, d.mesh_period
