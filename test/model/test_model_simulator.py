@@ -143,3 +143,107 @@ def test_divergence_is_reported_and_state_stays_finite():
     assert np.all(np.isfinite(chunk.samples.raw))
     sim.reset()
     assert sim.state[6] == pytest.approx(Simulator(GearParams()).state[6])
+
+
+@pytest.mark.parametrize('r1,r2,t1,on_grid', [
+    (25600.0, 51200.0, 0.01, True),     # faster: every old sample time is on the new grid
+    (51200.0, 51200.0, 0.01, True),     # the same rate set again: the grid must not move
+    (51200.0, 12800.0, 0.01, True),     # slower, the last sample on the new grid
+    (51200.0, 12800.0, 0.0101, False),  # slower, the last sample between new grid points
+])
+def test_sample_grid_continues_across_a_live_rate_change(r1, r2, t1, on_grid):
+    """After ``set_sample_rate(r2)`` the grid restarts one new period after the last sample
+    emitted: t_last + k / r2, k = 1, 2, ..., with no missing first point.  Where t_last lies on
+    the r2 grid, that is the absolute grid k / r2 of a run sampled at r2 from the start, and
+    the samples are that run's: bit for bit where the two grids give the same tau, to the
+    rounding of tau elsewhere (the state between step ends does not depend on the grid)."""
+    p = GearParams(omega_h=1.6)
+    sim = Simulator(p, sample_rate=r1)
+    t_last = float(sim.advance(t1).samples.t[-1])
+    sim.set_sample_rate(r2)
+    after = sim.advance(0.01).samples
+    k = np.arange(1, len(after) + 1)
+    assert len(after) >= 100
+    np.testing.assert_allclose(after.t, t_last + k / r2, rtol=0, atol=1e-12)
+    assert sim.t - after.t[-1] < 1.0 / r2           # none missing at the end either
+    k_last = t_last * r2
+    assert (abs(k_last - round(k_last)) < 1e-9) is on_grid
+    if not on_grid:
+        return
+    direct = Simulator(p, sample_rate=r2).advance(t1 + 0.01).samples
+    ref = direct.raw[int(round(k_last)) + 1:]
+    assert len(ref) == len(after)
+    np.testing.assert_allclose(after.t, (round(k_last) + k) / r2, rtol=0, atol=1e-12)
+    tau, ref_tau = after.raw[:, 0], ref[:, 0]
+    assert np.all(np.abs(tau - ref_tau) <= 2 * np.spacing(ref_tau))
+    same = tau == ref_tau
+    assert np.count_nonzero(same) >= len(after) // 2
+    assert np.array_equal(after.raw[same], ref[same])
+    scale = np.max(np.abs(ref), axis=0)
+    assert np.all(np.abs(after.raw - ref) <= 1e-11 * scale)
+
+
+def test_a_rate_set_before_the_first_step_keeps_the_grid_at_zero():
+    sim = Simulator(GearParams(), sample_rate=25600.0)
+    sim.set_sample_rate(51200.0)                    # nothing emitted yet: no last sample
+    s = sim.advance(0.002).samples
+    np.testing.assert_allclose(s.t, np.arange(len(s)) / 51200.0, rtol=0, atol=1e-15)
+    assert len(s) == 103
+
+
+@pytest.mark.parametrize('r1', [1000.0, 1.0])
+def test_after_a_single_sample_the_new_grid_starts_one_new_period_later(r1):
+    sim = Simulator(GearParams(), sample_rate=r1)
+    assert len(sim.advance(2e-5).samples) == 1      # only t = 0
+    sim.set_sample_rate(20000.0)                    # 1 / r2 = 5e-5 s: still ahead
+    s = sim.advance(1e-3).samples
+    np.testing.assert_allclose(s.t, np.arange(1, len(s) + 1) / 20000.0, rtol=0, atol=1e-15)
+    assert len(s) == 20
+
+
+def test_samples_switched_off_live_and_on_again():
+    sim = Simulator(GearParams(), sample_rate=51200.0)
+    sim.advance(0.001)
+    sim.set_sample_rate(0.0)
+    assert len(sim.advance(0.001).samples) == 0
+    t_on = sim.t                                    # no last sample: the grid starts now
+    sim.set_sample_rate(51200.0)
+    s = sim.advance(0.001).samples
+    np.testing.assert_allclose(s.t, t_on + np.arange(len(s)) / 51200.0, rtol=0, atol=1e-15)
+    assert len(s) == 52
+    sim.set_sample_rate(0.5)                        # next sample 2 s after the last one
+    assert len(sim.advance(0.001).samples) == 0
+
+
+@pytest.mark.parametrize('bad', [-1.0, float('inf'), float('nan')])
+def test_a_refused_sample_rate_changes_nothing(bad):
+    sim = Simulator(GearParams(), sample_rate=51200.0)
+    sim.advance(0.001)
+    with pytest.raises(ValueError, match='sample_rate'):
+        sim.set_sample_rate(bad)
+    assert sim.sample_rate == 51200.0
+    s = sim.advance(0.001).samples
+    np.testing.assert_allclose(s.t, np.arange(52, 52 + len(s)) / 51200.0, rtol=0, atol=1e-15)
+
+
+@pytest.mark.xfail(strict=True, reason='model/simulator.py: a new grid point behind the state '
+                   'is extrapolated from the next step (a known defect, not fixed here)')
+def test_a_new_grid_point_behind_the_state_is_never_extrapolated():
+    """A faster rate can put the new grid's first point between the last sample and the state
+    (0.01 + 1/51200 s < t = 0.01003 s).  The kernel writes a grid point wherever it falls, so
+    it comes out of the next step's Hermite cubic, extrapolated some 20 steps back, and not from
+    the trajectory: delta off by 6e-4 relative.  Every sample emitted must be the trajectory's
+    (a direct run's at the same grid point), whichever grid points a fix chooses to emit."""
+    p = GearParams(omega_h=1.6)
+    sim = Simulator(p, sample_rate=25600.0)
+    t_last = float(sim.advance(0.01003).samples.t[-1])
+    assert t_last + 1.0 / 51200.0 < sim.t
+    sim.set_sample_rate(51200.0)
+    after = sim.advance(0.001).samples
+    direct = Simulator(p, sample_rate=51200.0).advance(0.01103).samples
+    k = np.rint(after.t * 51200.0).astype(int)
+    np.testing.assert_allclose(after.t, k / 51200.0, rtol=0, atol=1e-12)
+    keep = k < len(direct)
+    assert np.count_nonzero(keep) >= 40
+    ref = direct.raw[k[keep]]
+    assert np.all(np.abs(after.raw[keep] - ref) <= 1e-11 * np.max(np.abs(ref), axis=0))
