@@ -282,12 +282,14 @@ def test_every_module_lies_in_a_known_room(installed):
 
 
 def test_the_walk_sees_imports_of_every_form(graph):
-    # Witnesses in today's code: a relative name import, a relative submodule import, an
-    # absolute-from-relative inside a function, and an import two levels up.
-    assert 'gear_dyn_ros.analysis.run.segments' in graph['gear_dyn_ros.analysis.run.analyze']
-    assert 'gear_dyn_ros.analysis.run.compact' in graph['gear_dyn_ros.analysis.run.analyze']
-    assert 'gear_dyn_ros.dynamics.classify' in graph['gear_dyn_ros.ros.node.diagnostics']
-    assert 'gear_dyn_ros.model.kernel' in graph['gear_dyn_ros.model.simulator']
+    # Witnesses in today's code: names from a sibling, names from a sibling inside a function,
+    # a module of a package two levels up inside a function, a submodule named in a
+    # ``from package import``, and the top level's own.
+    analyze = graph['gear_dyn_ros.analysis.run.analyze']
+    assert 'gear_dyn_ros.analysis.run.segments' in analyze
+    assert 'gear_dyn_ros.analysis.run.compact' in analyze
+    assert 'gear_dyn_ros.recording.reader' in analyze
+    assert 'gear_dyn_ros.analysis.plots.figures' in graph['gear_dyn_ros.analysis.reproduce.runs']
     assert 'gear_dyn_ros.numba_cache' in graph['gear_dyn_ros']
 
 
