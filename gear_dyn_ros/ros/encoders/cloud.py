@@ -16,7 +16,7 @@ from typing import Dict, Mapping, Sequence, Tuple
 import numpy as np
 
 from ...contract import layouts
-from .messages import ENCAPSULATION, Layout, split_stamp
+from .cdr import ENCAPSULATION, Layout, split_stamp
 
 # sensor_msgs/msg/PointField datatype constants
 POINT_FIELD_TYPES = {'i1': 1, 'u1': 2, 'i2': 3, 'u2': 4, 'i4': 5, 'u4': 6, 'f4': 7, 'f8': 8}

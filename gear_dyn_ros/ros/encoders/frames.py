@@ -30,7 +30,7 @@ from typing import Sequence, Tuple
 
 import numpy as np
 
-from .messages import ENCAPSULATION, Layout
+from .cdr import ENCAPSULATION, Layout
 from ...model import GearParams
 
 TF_STATIC_TOPIC = '/tf_static'

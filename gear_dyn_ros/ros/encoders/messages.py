@@ -3,9 +3,9 @@
 Why: building rclpy message objects costs tens of microseconds per message and per
 trajectory point, far too slow for 51.2 kHz blocks and ~10^4 events per second.  Every
 message type here has a fixed layout once its strings are fixed, so each encoder computes a
-byte template once (with the CDR alignment rules of XCDR1 little endian, as rmw_fastrtps
-writes them) and fills the numeric fields of many messages at once through a numpy
-structured view.  The bytes are published as-is (``Publisher.publish(bytes)``) and handed
+byte template once (:mod:`.cdr`, with the CDR alignment rules of XCDR1 little endian, as
+rmw_fastrtps writes them) and fills the numeric fields of many messages at once through a
+numpy structured view.  The bytes are published as-is (``Publisher.publish(bytes)``) and handed
 unchanged to the recording sinks.  test/ros/test_sim_messages.py checks every encoder
 against ``rclpy.serialization.serialize_message``.
 """
@@ -16,141 +16,11 @@ from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 
-ENCAPSULATION = b'\x00\x01\x00\x00'    # CDR, little endian, no options
-NS = 1_000_000_000
+from .cdr import ENCAPSULATION, FixedEncoder, Layout, NS, split_stamp, to_ns  # noqa: F401
+from .parameter_event import encode_parameter_event  # noqa: F401 - re-exported
+
 NUMBER_FORMAT = b'%+.16e'               # fixed width 23, round-trips a float64
 NUMBER_WIDTH = 23
-
-
-class Layout:
-    """A CDR byte template plus the offset and numpy format of every variable field.
-
-    ``base`` is the payload offset (after the 4-byte encapsulation header) at which this
-    layout starts; alignment is relative to the payload start, as in XCDR1.
-    """
-
-    def __init__(self, base: int = 0) -> None:
-        self.base = base
-        self.buf = bytearray()
-        self.fields: List[Tuple[str, object, int]] = []
-
-    def _align(self, n: int) -> None:
-        self.buf += b'\0' * ((-(self.base + len(self.buf))) % n)
-
-    def _put(self, fmt: str, size: int, value, name) -> None:
-        self._align(size)
-        if name is not None:
-            self.fields.append((name, fmt, len(self.buf)))
-        self.buf += np.array(value, dtype=fmt).tobytes()
-
-    def u8(self, value: int = 0, name: str = None) -> None:
-        self._put('u1', 1, value, name)
-
-    def i32(self, value: int = 0, name: str = None) -> None:
-        self._put('<i4', 4, value, name)
-
-    def i64(self, value: int = 0, name: str = None) -> None:
-        self._put('<i8', 8, value, name)
-
-    def u32(self, value: int = 0, name: str = None) -> None:
-        self._put('<u4', 4, value, name)
-
-    def f64(self, value: float = 0.0, name: str = None) -> None:
-        self._put('<f8', 8, value, name)
-
-    def f64s(self, values: Sequence[float], name: str = None) -> None:
-        """A fixed-size double array (or the body of a double sequence)."""
-        n = len(values)
-        if n == 0:
-            return
-        self._align(8)
-        if name is not None:
-            self.fields.append((name, ('<f8', (n,)), len(self.buf)))
-        self.buf += np.asarray(values, dtype='<f8').tobytes()
-
-    def seq_f64(self, values: Sequence[float], name: str = None) -> None:
-        self.u32(len(values))
-        self.f64s(values, name)
-
-    def seq_i64(self, values: Sequence[int]) -> None:
-        self.u32(len(values))
-        if values:
-            self._align(8)
-            self.buf += np.asarray(values, dtype='<i8').tobytes()
-
-    def seq_u8(self, values: Sequence[int]) -> None:
-        """A byte[] or bool[] sequence (one byte per element, no alignment)."""
-        self.u32(len(values))
-        self.buf += bytes(int(v) & 0xFF for v in values)
-
-    def string(self, text: str) -> None:
-        data = text.encode('utf-8') + b'\0'
-        self.u32(len(data))
-        self.buf += data
-
-    def strings(self, texts: Sequence[str]) -> None:
-        self.u32(len(texts))
-        for text in texts:
-            self.string(text)
-
-    def fixed_string(self, width: int, name: str) -> None:
-        """A string field whose content is always ``width`` bytes (filled in per message)."""
-        self.u32(width + 1)
-        self.fields.append((name, f'S{width}', len(self.buf)))
-        self.buf += b' ' * width + b'\0'
-
-    def stamp(self, prefix: str = '') -> None:
-        self.i32(0, prefix + 'sec')
-        self.u32(0, prefix + 'nanosec')
-
-    def header(self, frame_id: str) -> None:
-        self.stamp()
-        self.string(frame_id)
-
-    def dtype(self, shift: int = 0) -> np.dtype:
-        """Structured dtype over the template; ``shift`` adds the encapsulation header."""
-        names = [f[0] for f in self.fields]
-        return np.dtype({'names': names, 'formats': [f[1] for f in self.fields],
-                         'offsets': [f[2] + shift for f in self.fields],
-                         'itemsize': len(self.buf) + shift})
-
-
-def split_stamp(stamp_ns: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    ns = np.asarray(stamp_ns, dtype=np.int64)
-    return ns // NS, ns % NS
-
-
-def to_ns(t: np.ndarray) -> np.ndarray:
-    """Simulation time [s] -> integer nanoseconds (rounded), the stamp of every message."""
-    return np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
-
-
-class FixedEncoder:
-    """Many messages of one fixed layout: fill a structured batch, split into bytes."""
-
-    def __init__(self, layout: Layout) -> None:
-        self.template = np.frombuffer(ENCAPSULATION + bytes(layout.buf), dtype=np.uint8)
-        self.dtype = layout.dtype(shift=len(ENCAPSULATION))
-        self.size = self.template.size
-
-    def batch(self, n: int) -> np.ndarray:
-        return np.tile(self.template, n).view(self.dtype)
-
-    def split(self, batch: np.ndarray) -> List[bytes]:
-        raw = batch.tobytes()
-        size = self.size
-        return [raw[i:i + size] for i in range(0, len(raw), size)]
-
-    def stamped(self, stamp_ns: np.ndarray) -> np.ndarray:
-        batch = self.batch(len(stamp_ns))
-        batch['sec'], batch['nanosec'] = split_stamp(stamp_ns)
-        return batch
-
-    def encode_vector(self, stamp_ns: np.ndarray, name: str, values: np.ndarray) -> List[bytes]:
-        """Messages whose only varying parts are the stamp and the float64 vector ``name``."""
-        batch = self.stamped(stamp_ns)
-        batch[name] = values
-        return self.split(batch)
 
 
 # -- rosgraph_msgs/Clock -----------------------------------------------------------------
@@ -383,46 +253,3 @@ class EventEncoder:
             for i, data in zip(idx.tolist(), enc.split(batch)):
                 out[i] = data
         return out
-
-
-# -- rcl_interfaces/msg/ParameterEvent ----------------------------------------------------
-# ParameterValue.type codes (rcl_interfaces/msg/ParameterType).
-P_NOT_SET, P_BOOL, P_INTEGER, P_DOUBLE, P_STRING = 0, 1, 2, 3, 4
-P_BYTE_ARRAY, P_BOOL_ARRAY, P_INTEGER_ARRAY, P_DOUBLE_ARRAY, P_STRING_ARRAY = 5, 6, 7, 8, 9
-
-
-def _parameter(layout: Layout, name: str, type_code: int, value) -> None:
-    """One rcl_interfaces/msg/Parameter: name, then every ParameterValue field in order."""
-    layout.string(name)
-    layout.u8(type_code)
-    layout.u8(1 if (type_code == P_BOOL and value) else 0)
-    layout.i64(int(value) if type_code == P_INTEGER else 0)
-    layout.f64(float(value) if type_code == P_DOUBLE else 0.0)
-    layout.string(str(value) if type_code == P_STRING else '')
-    layout.seq_u8(list(value) if type_code == P_BYTE_ARRAY else [])
-    layout.seq_u8([bool(v) for v in value] if type_code == P_BOOL_ARRAY else [])
-    layout.seq_i64([int(v) for v in value] if type_code == P_INTEGER_ARRAY else [])
-    layout.seq_f64([float(v) for v in value] if type_code == P_DOUBLE_ARRAY else [])
-    layout.strings([str(v) for v in value] if type_code == P_STRING_ARRAY else [])
-
-
-def encode_parameter_event(stamp_ns: int, node: str,
-                           new: Sequence[Tuple[str, int, object]] = (),
-                           changed: Sequence[Tuple[str, int, object]] = (),
-                           deleted: Sequence[Tuple[str, int, object]] = ()) -> bytes:
-    """ParameterEvent CDR from ``(name, ParameterType code, value)`` triples.
-
-    Why not rclpy's serializer: it returns a buffer with padding and trailing bytes left
-    uninitialised (different on every run, 108 bytes where DDS sends 100), which strict readers
-    such as rosbags reject.  Here padding is zero and the length exact, so identical events give
-    identical bytes, equal to what rmw_fastrtps puts on the wire.
-    """
-    layout = Layout()
-    layout.i32(stamp_ns // NS)
-    layout.u32(stamp_ns % NS)
-    layout.string(node)
-    for group in (new, changed, deleted):
-        layout.u32(len(group))
-        for name, type_code, value in group:
-            _parameter(layout, name, int(type_code), value)
-    return ENCAPSULATION + bytes(layout.buf)

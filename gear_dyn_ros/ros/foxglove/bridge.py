@@ -1,13 +1,14 @@
 """FoxgloveBridge: the node's ``foxglove_*`` parameters and its in-process Foxglove server.
 
-The server (foxglove_server.py) is a sink of the node: it forwards the node's CDR bytes,
-stamped in simulation time, with ``/clock`` as the server time.  The SDK calls back from its
-own threads while the node's single-threaded executor integrates the model, so every request
-that touches the node (parameters, service calls, adding/removing the sink) is handed to the
-executor thread through a guard condition and answered there; the SDK thread waits for the
-answer with a time-out.  Parameter requests go through ``Node.set_parameters_atomically``, one
-parameter at a time, exactly as rclpy's own SetParameters service does, so a bad value is
-refused by the same validation with the same reason and the simulation is left untouched.
+The server (server.py) is a sink of the node: it forwards the node's CDR bytes, stamped in
+simulation time, with ``/clock`` as the server time.  The SDK calls back from its own threads
+while the node's single-threaded executor integrates the model, so every request that touches
+the node (parameters, service calls, adding/removing the sink) is handed to the executor thread
+(calls.py) and answered there.  Parameter requests go through
+``Node.set_parameters_atomically``, one parameter at a time, exactly as rclpy's own
+SetParameters service does, so a bad value is refused by the same validation with the same
+reason and the simulation is left untouched.  Which channels and services the server offers is
+channels.py's business.
 
 Parameters (declared here, all live): ``foxglove_port`` (0 = off), ``foxglove_host``
 (127.0.0.1), ``foxglove_allow_parameters``, ``foxglove_allow_services`` and
@@ -16,9 +17,7 @@ Parameters (declared here, all live): ``foxglove_port`` (0 = off), ``foxglove_ho
 
 from __future__ import annotations
 
-import concurrent.futures
 from dataclasses import replace
-import queue
 import threading
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
@@ -26,13 +25,13 @@ import foxglove
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message, serialize_message
 
-from ... import contract
 from ...model import spec
 from .. import parameters
+from . import channels
 from . import params as fp
-from .server import FoxgloveServer, ServerHandlers, ServerStartError, ServiceSpec
+from .calls import ExecutorCalls
+from .server import FoxgloveServer, ServerHandlers, ServerStartError
 from .settings import FoxgloveSettings, NO_AUTH_WARNING, probe_bind, validate_settings
 from ..settings import FoxgloveParameters
 
@@ -40,81 +39,11 @@ OK, WARN, ERROR = 0, 1, 2
 PARAMETER_TIMEOUT_S = 5.0
 SERVICE_TIMEOUT_S = 30.0
 PROTOCOL_RESTART_DELAY_S = 0.5      # wall time between answering a client and restarting
-TRIGGER_TYPE = 'std_srvs/srv/Trigger'
+TRIGGER_TYPE = channels.TRIGGER_TYPE
 
 # name -> (field of FoxgloveSettings, default, description), from the specification
 PARAMS = {name: (name[len('foxglove_'):], default, s.description)
           for name, default, s in spec.iter_specs((FoxgloveParameters,))}
-
-
-def _type_name_of(cls: Any) -> str:
-    parts = cls.__module__.split('.')
-    return f'{parts[0]}/{parts[1]}/{cls.__name__}'
-
-
-class ExecutorCalls:
-    """Run callables on the node's executor thread, posted from any other thread."""
-
-    def __init__(self, node: Any) -> None:
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
-        self._closed = False
-        self._suspended = False
-        self._guard = node.create_guard_condition(self._drain)
-
-    def post(self, fn: Callable[[], Any]) -> concurrent.futures.Future:
-        fut: concurrent.futures.Future = concurrent.futures.Future()
-        if self._closed or self._suspended:
-            fut.set_exception(RuntimeError('the node is shutting down' if self._closed else
-                                           'the Foxglove server is restarting'))
-            return fut
-        self._queue.put((fn, fut))
-        try:
-            self._guard.trigger()
-        except Exception as exc:  # noqa: BLE001 - destroyed while we posted
-            if fut.set_running_or_notify_cancel():
-                fut.set_exception(RuntimeError(f'the node is shutting down ({exc})'))
-        return fut
-
-    def call(self, fn: Callable[[], Any], timeout: float) -> Any:
-        fut = self.post(fn)
-        try:
-            return fut.result(timeout)
-        except concurrent.futures.TimeoutError:
-            fut.cancel()
-            raise TimeoutError(f'the node did not answer within {timeout:g} s') from None
-
-    def _drain(self) -> None:
-        while True:
-            try:
-                fn, fut = self._queue.get_nowait()
-            except queue.Empty:
-                return
-            if not fut.set_running_or_notify_cancel():
-                continue
-            try:
-                fut.set_result(fn())
-            except BaseException as exc:  # noqa: B902 - handed to the waiting thread
-                fut.set_exception(exc)
-
-    def suspend(self, suspended: bool) -> None:
-        """While suspended, calls fail at once and queued ones are failed: a server stopping
-        from the executor thread must not wait for SDK threads that wait for the executor."""
-        self._suspended = suspended
-        if suspended:
-            self._fail_queued('the Foxglove server is restarting')
-
-    def close(self) -> None:
-        self._closed = True
-        self._fail_queued('the node is shutting down')
-
-    def _fail_queued(self, reason: str) -> None:
-        while True:
-            try:
-                _, fut = self._queue.get_nowait()
-            except queue.Empty:
-                return
-            if fut.set_running_or_notify_cancel():
-                fut.set_exception(RuntimeError(reason))
 
 
 class FoxgloveBridge:
@@ -197,27 +126,6 @@ class FoxgloveBridge:
               for name, (field, _, _) in PARAMS.items()}
         return FoxgloveSettings(**kw)
 
-    def _topics(self) -> List[Tuple[str, str]]:
-        """Every topic the node publishes (as the recorder declares them), /rosout aside."""
-        node = self._node
-        out: Dict[str, str] = {}
-        for pub in list(node.publishers):
-            if pub.topic_name != '/rosout':
-                out.setdefault(pub.topic_name, _type_name_of(pub.msg_type))
-        for topic, type_name, _ in contract.TOPICS.values():
-            out.setdefault(contract.resolve(topic, node.get_name(), node.get_namespace()),
-                           type_name)
-        return sorted(out.items())
-
-    def _services(self) -> List[ServiceSpec]:
-        specs = []
-        for srv in list(self._node.services):
-            if _type_name_of(srv.srv_type) != TRIGGER_TYPE:
-                continue
-            name = self._node.resolve_service_name(srv.srv_name)     # '~/x' -> '/gear_dyn/x'
-            specs.append(ServiceSpec(name, TRIGGER_TYPE, self._service_call(srv)))
-        return sorted(specs, key=lambda s: s.name)
-
     def _start(self) -> None:
         s = self._settings
         log = self._node.get_logger()
@@ -237,7 +145,9 @@ class FoxgloveBridge:
             parameter_subscriptions_changed=lambda names: self._on_parameter_subscriptions(
                 gen, names))
         try:
-            self._server = FoxgloveServer(s, self._topics(), handlers, self._services(),
+            self._server = FoxgloveServer(s, channels.node_topics(self._node), handlers,
+                                          channels.trigger_services(
+                                              self._node, self._service_call),
                                           name=self._prefix)
         except ServerStartError as exc:
             self._error = str(exc)
@@ -306,7 +216,7 @@ class FoxgloveBridge:
 
     def _service_call(self, srv: Any) -> Callable[[bytes], bytes]:
         def call(payload: bytes) -> bytes:
-            return self._calls.call(lambda: self._call_service(srv, payload),
+            return self._calls.call(lambda: channels.call_service(srv, payload),
                                     SERVICE_TIMEOUT_S)
         return call
 
@@ -351,12 +261,6 @@ class FoxgloveBridge:
             if node.has_parameter(rname):
                 answered.append(fp.to_foxglove(pname, node.get_parameter(rname)))
         return answered
-
-    def _call_service(self, srv: Any, payload: bytes) -> bytes:
-        cls = srv.srv_type
-        request = deserialize_message(payload, cls.Request) if payload else cls.Request()
-        response = srv.callback(request, cls.Response())
-        return serialize_message(response)
 
     # -- parameters (participant of the node's one validation path) ---------------------------
     def prepare(self, changes: Dict[str, Parameter]) -> FoxgloveSettings:

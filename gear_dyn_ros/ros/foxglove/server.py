@@ -9,7 +9,7 @@ node's sink list while nothing at all is subscribed.
 
 Everything the SDK calls back (subscriptions, parameters, service calls) arrives on the SDK's
 own threads; this class only forwards it to the callables it was given, which decide how to
-reach the node safely (see foxglove_bridge.py).
+reach the node safely (see bridge.py).
 """
 
 from __future__ import annotations
