@@ -23,3 +23,36 @@ def assert_same_encoding(ours: bytes, ref_msg) -> None:
         assert deserialize_message(probe.tobytes(), type(ref_msg)) == ref_msg, \
             f'bytes {diff[:10]} differ and are not padding'
     assert deserialize_message(ours, type(ref_msg)) == ref_msg
+
+
+# -- exactness against an independent serializer (rosbags) -----------------------------------
+_STORE = None
+
+
+def rosbags_store():
+    """rosbags' Jazzy type store, plus the Trigger service halves (rosbags has no srv types)."""
+    global _STORE
+    if _STORE is None:
+        from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+        store = get_typestore(Stores.ROS2_JAZZY)
+        store.register(get_types_from_msg('bool success\nstring message',
+                                          'std_srvs/msg/Trigger_Response'))
+        _STORE = store
+    return _STORE
+
+
+def assert_exact_cdr(payload: bytes, type_name: str) -> None:
+    """``payload`` is CDR of ``type_name`` with every padding byte zero and nothing after the
+    last field: rosbags decodes it and re-serialises the decoded message (rosbags writes zero
+    padding and the exact length) to the very same bytes."""
+    store = rosbags_store()
+    name = type_name.replace('/srv/', '/msg/')
+    msg = store.deserialize_cdr(payload, name)
+    again = store.serialize_cdr(msg, name)
+    if again != payload:
+        a = np.frombuffer(payload[:len(again)], dtype=np.uint8)
+        b = np.frombuffer(again[:len(payload)], dtype=np.uint8)
+        diff = np.flatnonzero(a != b)
+        raise AssertionError(f'{type_name}: {len(payload)} bytes, exact length {len(again)}; '
+                             f'bytes differ at {diff[:10].tolist()} '
+                             f'(ours {a[diff[:10]].tolist()})')

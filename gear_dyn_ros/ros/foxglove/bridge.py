@@ -62,6 +62,7 @@ class FoxgloveBridge:
         self._registered = False
         self._subscriptions = 0
         self._param_subs: frozenset = frozenset()
+        self._latched_topics: frozenset = frozenset()
         self._in_protocol_set = False
         self._restart_timer: Any = None
         self._generation = 0
@@ -142,13 +143,17 @@ class FoxgloveBridge:
         handlers = ServerHandlers(
             get_parameters=self._protocol_get, set_parameters=self._protocol_set,
             subscriptions_changed=lambda n: self._on_subscriptions(gen, n),
+            channel_subscribed=lambda topic: self._on_channel_subscribed(gen, topic),
             parameter_subscriptions_changed=lambda names: self._on_parameter_subscriptions(
                 gen, names))
+        latched = channels.latched(self._node)
+        self._latched_topics = frozenset(latched)
         try:
             self._server = FoxgloveServer(s, channels.node_topics(self._node), handlers,
                                           channels.trigger_services(
                                               self._node, self._service_call),
-                                          name=self._prefix)
+                                          name=self._prefix,
+                                          latched=latched)
         except ServerStartError as exc:
             self._error = str(exc)
             log.error(f'Foxglove server not started: {exc}; the simulation goes on')
@@ -198,6 +203,10 @@ class FoxgloveBridge:
             self._subscriptions = count
             self._calls.post(self._sync_sink)
 
+    def _on_channel_subscribed(self, gen: int, topic: str) -> None:
+        if gen == self._generation and topic in self._latched_topics:
+            self._calls.post(lambda: self._send_latched(topic))
+
     def _on_parameter_subscriptions(self, gen: int, names: frozenset) -> None:
         if gen == self._generation:
             self._param_subs = names
@@ -221,6 +230,16 @@ class FoxgloveBridge:
         return call
 
     # -- executor thread -----------------------------------------------------------------------
+    def _send_latched(self, topic: str) -> None:
+        """A new subscriber of a latched topic gets it now, stamped with the node's simulation
+        time (as a DDS reader or rosbag2 receives a latched message when it joins), so the
+        client's stream stays in time order."""
+        self._sync_sink()
+        srv = self._server
+        if srv is not None:
+            sim = getattr(self._node, 'simulator', None)
+            srv.send_latched(topic, int(round(sim.t * 1e9)) if sim is not None else 0)
+
     def _get(self, names: List[str]) -> List[foxglove.Parameter]:
         node = self._node
         if not names:

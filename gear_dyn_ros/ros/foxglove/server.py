@@ -55,6 +55,7 @@ class ServerHandlers:
     get_parameters: Optional[GetParams] = None
     set_parameters: Optional[SetParams] = None
     subscriptions_changed: Callable[[int], None] = lambda count: None
+    channel_subscribed: Callable[[str], None] = lambda topic: None
     parameter_subscriptions_changed: Callable[[frozenset], None] = lambda names: None
 
 
@@ -101,6 +102,7 @@ class _Listener:
         with self._lock:
             self._subs.add((client.id, channel.id))
             n = len(self._subs)
+        self._h.channel_subscribed(channel.topic)
         self._h.subscriptions_changed(n)
 
     def on_unsubscribe(self, client: Any, channel: Any) -> None:
@@ -147,8 +149,12 @@ class FoxgloveServer:
 
     def __init__(self, settings: FoxgloveSettings, topics: Sequence[Tuple[str, str]],
                  handlers: ServerHandlers, services: Sequence[ServiceSpec] = (),
-                 name: str = contract.NODE_NAME) -> None:
+                 name: str = contract.NODE_NAME,
+                 latched: Optional[Dict[str, Tuple[bytes, int]]] = None) -> None:
+        """``latched``: topic -> (CDR, stamp) for :meth:`send_latched`; the node's own writes of
+        those topics are not wanted (each subscription gets its copy instead)."""
         self.settings = settings
+        self._latched = dict(latched or {})
         self._context = Context()
         self._channels: Dict[str, Channel] = {}
         for topic, type_name in topics:
@@ -201,6 +207,8 @@ class FoxgloveServer:
         """Optional sink method: is anyone subscribed (the node then skips encoding events)?"""
         if topic == CLOCK_TOPIC:
             return True                          # the server time comes from /clock
+        if topic in self._latched:
+            return False                         # sent per subscription (send_latched)
         base = self._bases.get(topic)
         return base is not None and base.has_sinks()
 
@@ -211,6 +219,8 @@ class FoxgloveServer:
             return
         if topic == CLOCK_TOPIC and len(stamps_ns):
             self._server.broadcast_time(int(stamps_ns[-1]))
+        if topic in self._latched and len(datas):
+            self._latched[topic] = (bytes(datas[-1]), int(stamps_ns[-1]))
         base = self._bases.get(topic)
         if base is None or not base.has_sinks():
             return
@@ -218,6 +228,17 @@ class FoxgloveServer:
         for data, stamp in zip(datas, stamps_ns):
             log(data if type(data) is bytes else bytes(data), int(stamp))
         self.messages_sent += len(datas)
+
+    def send_latched(self, topic: str, log_time_ns: int) -> None:
+        """Log the latched message of ``topic`` (what a transient-local DDS reader gets at
+        once), stamped ``log_time_ns``: call it when a client has subscribed.  The SDK can only
+        log to every subscriber of a channel, so earlier subscribers get the unchanged message
+        again."""
+        latched = self._latched.get(topic)
+        base = self._bases.get(topic)
+        if latched is not None and base is not None and not self._closed:
+            base.log(latched[0], max(int(log_time_ns), latched[1]))
+            self.messages_sent += 1
 
     def close(self) -> None:
         if self._closed:

@@ -11,8 +11,14 @@ n_fft/2 + 1 fixed (2049), so a Plot panel can slice rows by constant indices:
 ``layout.dim[0]`` (label :data:`ROWS_LABEL`, size 7, stride 7N) and ``layout.dim[1]`` (label
 'frequency_bin', size N, stride N) say so in the message itself.  Estimator: Welch average
 (periodic Hann, 50 % overlap) of the full-rate samples since the previous message
-(analysis/live_spectrum.py).  Messages are emitted at multiples of 1/rate s of simulation time
+(sensors/live_spectrum.py).  Messages are emitted at multiples of 1/rate s of simulation time
 and logged/stamped at that time.
+
+The node feeds the stream only while someone takes ``~/spectrum`` (a DDS subscriber, the
+recorder, a Foxglove client).  A chunk that does not follow on from the previous one (a pause
+in feeding longer than one message period, or time running backwards) restarts the average and
+the schedule, so the first message after a resubscription is stamped after it and averages
+only samples from after it.
 """
 
 from __future__ import annotations
@@ -22,12 +28,12 @@ import math
 from typing import Any, Optional, Tuple
 
 import numpy as np
-from rclpy.qos_overriding_options import QoSOverridingOptions
-from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from ... import contract
 from ...sensors.live_spectrum import LiveSpectrum
+from ..encoders import objects
+from .. import qos_overrides
 from ..typed_reading import qos_profile
 
 TOPIC, TYPE_NAME, _QOS = contract.DERIVED_TOPICS['spectrum']
@@ -52,9 +58,10 @@ class SpectrumStream:
         self._est = LiveSpectrum(n_fft, channels=6)
         self.publisher = node.create_publisher(
             Float64MultiArray, TOPIC, QOS,
-            qos_overriding_options=QoSOverridingOptions.with_default_policies())
+            qos_overriding_options=qos_overrides.options())
         self.meta = (self.publisher.topic_name, TYPE_NAME, self.publisher.qos_profile)
         self._next_k: Optional[int] = None
+        self._t_last = math.nan         # end of the previous chunk fed [s]
         n = self._est.n_bins
         self._msg = Float64MultiArray()
         self._msg.layout.dim = [
@@ -65,9 +72,10 @@ class SpectrumStream:
              ) -> Optional[Tuple[int, bytes]]:
         """Add a chunk's housing accelerations ``acc`` (n, 6) ending at ``t_end`` [s]."""
         est = self._est
-        if sample_rate != est.sample_rate:
+        if sample_rate != est.sample_rate or self._gap(t_end, len(acc), sample_rate):
             est.reset(sample_rate)
             self._next_k = None
+        self._t_last = t_end
         if self._next_k is None:
             self._next_k = math.floor(t_end * self.rate_hz) + 1
         est.add(acc)
@@ -81,4 +89,11 @@ class SpectrumStream:
         freqs, amp, _ = out
         rows = np.concatenate((freqs[None, :], amp.T), axis=0)
         self._msg.data = array.array('d', rows.tobytes())
-        return stamp_ns, serialize_message(self._msg)
+        return stamp_ns, objects.serialize(self._msg)
+
+    def _gap(self, t_end: float, n: int, sample_rate: float) -> bool:
+        """Did feeding pause (by more than one message period) or time run backwards?"""
+        if math.isnan(self._t_last):
+            return False
+        t_first = t_end - (n - 1) / sample_rate
+        return t_first - self._t_last > 1.0 / self.rate_hz or t_end < self._t_last

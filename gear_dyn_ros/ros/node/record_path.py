@@ -40,8 +40,10 @@ def _check(path: str) -> None:
                              f'bytes long (the limit is {NAME_MAX})')
     if os.path.exists(target):
         raise ValueError(f'record_path: {target} exists; a recording never overwrites a file')
+    _no_dangling_link(target)
     ancestor = os.path.dirname(target)
     while not os.path.exists(ancestor):
+        _no_dangling_link(ancestor)
         ancestor = os.path.dirname(ancestor)
     if not os.path.isdir(ancestor):
         raise ValueError(f'record_path: {ancestor} is not a folder')
@@ -50,6 +52,15 @@ def _check(path: str) -> None:
     if os.statvfs(ancestor).f_flag & os.ST_RDONLY:
         raise ValueError(f'record_path: {ancestor} is on a read-only file system')
     _probe(ancestor)
+
+
+def _no_dangling_link(path: str) -> None:
+    """A symbolic link whose target does not exist cannot be recorded through: the file is
+    created with O_EXCL (never through a link), and a missing folder cannot be made in its
+    place.  A link to an existing folder is followed like the folder itself."""
+    if os.path.islink(path):
+        raise ValueError(f'record_path: {path} is a symbolic link to {os.readlink(path)!r}, '
+                         'which does not exist; point it at a folder or give the real path')
 
 
 def _probe(folder: str) -> None:

@@ -30,6 +30,7 @@ from std_srvs.srv import Trigger
 
 from .. import parameters
 from . import record_path
+from .name_check import DuplicateNameCheck
 from ... import contract
 from ...model import spec
 from ...recording import schemas
@@ -122,10 +123,16 @@ class RecordingControl:
                                               qos_profile=qos_profile_parameters)
         self._srv_stop = node.create_service(Trigger, '~/stop_recording', self._srv_stop_cb,
                                              qos_profile=qos_profile_parameters)
+        # record_path reads the file being written: a folder's timestamped name is shown as the
+        # executor's next callback, not from inside the parameter callback that started it
+        # (a nested change would reach the recording before the change that caused it).
+        self._to_show: Optional[McapRecorder] = None
+        self._show_guard = node.create_guard_condition(self._show_started_file)
+        self._names = DuplicateNameCheck(node)
         ref = weakref.ref(self)
         atexit.register(lambda: ref() is not None and ref().close())
         if self._settings.record_path:
-            self.start(self._settings.record_path)
+            self._start_shown(self._settings.record_path)
 
     # -- public API -------------------------------------------------------------------------
     @property
@@ -225,6 +232,7 @@ class RecordingControl:
                 return
             self._stop_locked()
             self._closed = True
+            self._names.close()
 
     # -- internals --------------------------------------------------------------------------
     def _stop_locked(self) -> str:
@@ -305,9 +313,24 @@ class RecordingControl:
                                            and (self.recording or not path)):
             return
         if path:
-            self.start(path)
+            self._start_shown(path)
         else:
             self.stop()
+
+    def _start_shown(self, path: str) -> None:
+        """Start from ``record_path``; if the file is not the path itself (a folder), have
+        record_path show the file, as after ~/start_recording."""
+        ok, _ = self.start(path)
+        rec = self._recorder
+        if ok and rec is not None and rec.path != path:
+            self._to_show = rec
+            self._show_guard.trigger()
+
+    def _show_started_file(self) -> None:
+        rec, self._to_show = self._to_show, None
+        if rec is not None and rec is self._recorder and rec.active and \
+                not self._is_current_file(self._settings.record_path):
+            self._show_path(rec.path)
 
     def _srv_start_cb(self, request: Any, response: Any) -> Any:
         with self._lock:

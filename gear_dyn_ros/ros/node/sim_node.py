@@ -33,14 +33,13 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, qos_profile_parameter_events
-from rclpy.qos_overriding_options import QoSOverridingOptions
-from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time
 
-from ..encoders import cloud, frames, messages
+from ..encoders import cloud, frames, messages, objects
 from . import diagnostics, startup
 from .. import parameters
+from .. import qos_overrides
 from .status_line import event_rates, format_status, Status
 from ... import contract
 from ...model import Chunk, GearParams, KIND_NAMES, PARAM_NAMES, pinion_torque
@@ -160,7 +159,7 @@ class SimNode(Node):
         for key, (topic, type_name, spec) in contract.TOPICS.items():
             pub = self.create_publisher(
                 message_class(type_name), topic, qos_profile(spec),
-                qos_overriding_options=QoSOverridingOptions.with_default_policies())
+                qos_overriding_options=qos_overrides.options())
             self._pubs[key] = pub
             self._meta[key] = (pub.topic_name, type_name, pub.qos_profile)
         # ~/spectrum: Hann FFT of the housing accelerations at 4 Hz of simulation time
@@ -740,7 +739,7 @@ class SimNode(Node):
         # Active faults and the scenario step (docs/nvh.md).
         msg.status.append(diagnostics.extra_status('ground truth', contract.NODE_NAME,
                                                    *self._scenario.status()))
-        self._emit('diagnostics', serialize_message(msg), stamp_ns)
+        self._emit('diagnostics', objects.serialize(msg), stamp_ns)
         self._status_regime = diagnostics.regime(self._window.mesh_kinds)
         self._window = diagnostics.Window()
         self._diag_wall = now

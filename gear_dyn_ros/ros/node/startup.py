@@ -18,6 +18,7 @@ import yaml
 
 from ...model import spec
 from ...model.params_file import load_yaml
+from .. import qos_overrides
 
 
 @dataclass
@@ -127,7 +128,15 @@ def check(argv: Sequence[str], node_name: str, classes: Sequence[Any],
     """
     out = collect(argv, node_name)
     known = {name: (default, s) for name, default, s in spec.iter_specs(classes)}
+    topics = qos_overrides.publisher_topics(node_name,
+                                            qos_overrides.namespace(ros_arguments(argv)))
     for name, value in out.values.items():
+        if name.startswith('qos_overrides'):        # the publishers' QoS (rclpy declares them)
+            errors, unknown = qos_overrides.check(name, value, topics)
+            out.errors += [f'{reason} (from {out.sources[name]})' for reason in errors]
+            out.unknown += unknown
+            out.sources.update({leaf: out.sources[name] for leaf in unknown})
+            continue
         if name not in known:
             if name not in extra_names:
                 out.unknown.append(name)
