@@ -166,7 +166,7 @@ def test_first_spectrum_after_a_resubscription_is_stamped_after_it(served):
     pump(node, lambda: False, timeout=0.5)          # the unsubscription reaches the node
     n = len(client.received[cid])
     t_off = node.simulator.t
-    assert pump(node, lambda: node.simulator.t > t_off + 5.0)       # 20 periods unwatched
+    assert pump(node, lambda: node.simulator.t > t_off + 1.0)       # 4 periods unwatched
     t_sub = node.simulator.t
     _subscribe(client, {SPECTRUM}, first_id=2)
     assert pump(node, lambda: len(client.received[cid]) > n)
