@@ -16,14 +16,14 @@ PREFIX = Path(os.environ.get('GEAR_DYN_ROS_PREFIX', ROOT / 'install' / PKG)).res
 
 EXECUTABLES = {
     'sim': 'gear_dyn_ros.ros.node.sim_node:main',
-    'replay': 'gear_dyn_ros.ros.replay:main',
-    'recover': 'gear_dyn_ros.recording.recover:main',
-    'analyze': 'gear_dyn_ros.cli.analysis:analyze_main',
-    'bifurcation': 'gear_dyn_ros.cli.analysis:bifurcation_main',
+    'replay': 'gear_dyn_ros.cli.replay:main',
+    'recover': 'gear_dyn_ros.cli.recover:main',
+    'analyze': 'gear_dyn_ros.cli.analyze:main',
+    'bifurcation': 'gear_dyn_ros.cli.bifurcation:main',
     'atlas': 'gear_dyn_ros.cli.atlas:main',
-    'reproduce': 'gear_dyn_ros.cli.analysis:reproduce_main',
+    'reproduce': 'gear_dyn_ros.cli.reproduce:main',
     'describe': 'gear_dyn_ros.cli.describe:main',
-    'scenario': 'gear_dyn_ros.scenario.offline:main',
+    'scenario': 'gear_dyn_ros.cli.scenario:main',
 }
 
 ROS_DEPS = [

@@ -15,17 +15,18 @@ import json
 import os
 import sys
 import time
-from typing import List, Optional
+from typing import List, Optional, Sequence
 
-from ..model.params_file import default_params_file, load_gear_params
+from .common import (add_params_args, exits_2, fail, float_in, int_in, load_params, Parser,
+                     writable_dir)
 from ..analysis.explore.atlas import AtlasSpec, Axis, check_memory, TILE_COLS, TILE_ROWS
-from ..analysis.explore.tiles import connect, DEFAULT_TIMEOUT_S, run_atlas, SchedulerUnreachable
-from ..analysis.explore.atlas_files import write_all
 from ..analysis.explore.sweep import Progress
+from ..analysis.explore.tiles import (close_quietly, connect, DEFAULT_TIMEOUT_S,
+                                      quiet_client_logs, run_atlas, SchedulerUnreachable)
 
 
-def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+def build_parser() -> argparse.ArgumentParser:
+    ap = Parser(
         prog='atlas', description='2-D regime atlas: period, chaos (Lyapunov exponent), impact '
         'regime, peak mesh force and RMS housing acceleration on a grid of two live '
         'parameters, in tiles on Dask (embedded LocalCluster on 127.0.0.1, or --scheduler).')
@@ -40,19 +41,16 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument('--record', type=int, default=100, help='recorded mesh periods per point')
     ap.add_argument('--lyapunov', action='store_true',
                     help='largest Lyapunov exponent per point (chaos vs quasi-periodicity)')
-    ap.add_argument('--params-file', default=None,
-                    help='ROS parameter YAML (default: the installed config/gear_params.yaml)')
-    ap.add_argument('-p', '--set', action='append', default=[], metavar='NAME:=VALUE',
-                    help='override a parameter (SI units), e.g. -p zeta:=0.05')
+    add_params_args(ap, example='zeta:=0.05')
     ap.add_argument('--out', default='atlas', help='output folder (default ./atlas)')
     ap.add_argument('--resume', action='store_true',
                     help='reuse the tiles an interrupted run of the same atlas wrote')
-    ap.add_argument('--no-progress', action='store_true')
-    ap.add_argument('--workers', type=int, default=2,
+    ap.add_argument('--no-progress', action='store_true', help='no progress bar on stderr')
+    ap.add_argument('--workers', type=int_in(1), default=2,
                     help='worker processes of the embedded cluster (one tile per core)')
     ap.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
                     help='join this Dask scheduler instead of starting a LocalCluster')
-    ap.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT_S,
+    ap.add_argument('--timeout', type=float_in(0.0, lo_open=True), default=DEFAULT_TIMEOUT_S,
                     help='seconds to wait for the scheduler (default 10)')
     ap.add_argument('--dashboard', action='store_true',
                     help='embedded cluster: Dask dashboard on 127.0.0.1:8787 (default off)')
@@ -64,8 +62,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _spec(args: argparse.Namespace) -> AtlasSpec:
-    base = load_gear_params(args.params_file or default_params_file(), overrides=args.set)
-    spec = AtlasSpec(base, Axis.parse(args.x), Axis.parse(args.y), not args.fresh,
+    spec = AtlasSpec(load_params(args), Axis.parse(args.x), Axis.parse(args.y), not args.fresh,
                      args.transient, args.record, args.lyapunov, args.tile_rows,
                      args.tile_cols)
     spec.check()
@@ -73,40 +70,39 @@ def _spec(args: argparse.Namespace) -> AtlasSpec:
     return spec
 
 
-def main(argv: Optional[List[str]] = None) -> int:
-    args = _parser().parse_args(argv)
-    try:
-        spec = _spec(args)
-    except ValueError as exc:
-        print(f'atlas: {exc}', file=sys.stderr)
-        return 2
-    if args.workers < 1:
-        print('atlas: --workers must be >= 1', file=sys.stderr)
-        return 2
-    os.makedirs(args.out, exist_ok=True)
+@exits_2('atlas')
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    spec = _spec(args)                      # every bad input: one line before any work
+    writable_dir(args.out)
+    quiet_client_logs()
     try:
         client, cluster = connect(args.scheduler, args.workers, args.dashboard, args.timeout)
     except SchedulerUnreachable as exc:
-        print(f'atlas: {exc}', file=sys.stderr)
-        return 2
+        return fail('atlas', str(exc))
     total = spec.x.count * spec.y.count
     bar = Progress(total, f'atlas {spec.x.name} x {spec.y.name}', enabled=not args.no_progress,
                    unit='points')
     t0 = time.monotonic()
+    tiles = os.path.join(args.out, 'tiles')
+    stale: List[str] = []
     try:
         with open(os.path.join(args.out, 'atlas_config.json'), 'w', encoding='utf-8') as f:
             json.dump({'key': spec.key(), 'config': spec.config()}, f, indent=1)
-        res, reused = run_atlas(spec, client, os.path.join(args.out, 'tiles'), args.resume,
-                                on_tile=lambda done, start: bar.update(done, start))
+        res, reused = run_atlas(spec, client, tiles, args.resume,
+                                on_tile=lambda done, start: bar.update(done, start),
+                                on_stale=lambda k, why: stale.append(f'tile {k} {why}'))
     except KeyboardInterrupt:
         print(f'\ninterrupted: finished tiles are in {args.out}/tiles; rerun the same command '
               f'with --resume', file=sys.stderr)
         return 130
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        close_quietly(client, cluster)
+        if stale:                           # one line, however many
+            print(f'atlas: {len(stale)} tile file(s) in {tiles} not reused, computed again: '
+                  + '; '.join(stale), file=sys.stderr)
     res.elapsed_s = time.monotonic() - t0
+    from ..analysis.explore.atlas_files import write_all     # matplotlib: once needed
     files = write_all(res, args.out)
     labels = res.labels.ravel().tolist()
     counts = {lab: labels.count(lab) for lab in sorted(set(labels))}

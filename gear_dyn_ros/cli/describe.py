@@ -1,23 +1,28 @@
-"""``describe``: print the derived quantities of a parameter file, to check against the paper."""
+"""``describe``: print the derived quantities of a parameter file, to check against the paper.
+"""
+
+from __future__ import annotations
 
 import argparse
 import sys
-from typing import List, Optional
+from typing import Optional, Sequence
 
-from ..model.derived import describe
-from ..model.params_file import default_params_file, load_gear_params
+from .common import add_params_args, exits_2, load_params, params_path, Parser
 
 
-def main(argv: Optional[List[str]] = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument('--params-file', default=None,
-                        help='ROS parameter YAML (default: the installed config/gear_params.yaml)')
-    parser.add_argument('-p', '--set', action='append', default=[], metavar='NAME:=VALUE',
-                        help='override one parameter, e.g. -p omega_h:=1.6')
-    args = parser.parse_args(argv)
-    path = args.params_file or default_params_file()
-    params = load_gear_params(path, overrides=args.set)
-    print(f'# parameters from {path}')
+def build_parser() -> argparse.ArgumentParser:
+    ap = Parser(prog='describe', description='Print the derived quantities of a parameter '
+                'file (the model the node would run), to check against the paper.')
+    add_params_args(ap)
+    return ap
+
+
+@exits_2('describe')
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    from ..model.derived import describe
+    args = build_parser().parse_args(argv)
+    params = load_params(args)      # a bad file or value: one line and exit 2 (exits_2)
+    print(f'# parameters from {params_path(args)}')
     print(describe(params))
     return 0
 

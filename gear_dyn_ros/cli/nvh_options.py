@@ -1,4 +1,4 @@
-"""``analyze`` options of the NVH part (nvh_report.py), kept out of cli.py's own logic."""
+"""``analyze`` options of the NVH part (analysis/nvh/report.py), kept out of analyze.py."""
 
 from __future__ import annotations
 

@@ -13,6 +13,7 @@ from typing import Dict, List, Optional
 import numpy as np
 
 # The packed parameter vector's indices are named in layout.py (P_* re-exported here).
+from .errors import ParameterError
 from .faults import TEETH
 from .layout import (D, N_PARAMS, N_STATE, P_A, P_BACKLASH, P_BBAR, P_EPS,  # noqa: F401
                      P_CRACK_S, P_CRACK_TOOTH, P_F_M, P_KBAR, P_LAMBDA, P_ME_M1, P_ME_M2,
@@ -153,9 +154,9 @@ def lane_table(plist: List[GearParams], what: str) -> np.ndarray:
     without it."""
     faulty = [i for i, p in enumerate(plist) if has_faults(p)]
     if faulty:
-        raise ValueError(f'{what}: seeded faults (fault severity, pitting amplitude, run-out) '
-                         'are not supported on the lane-batched kernel (point '
-                         f'{faulty[0]}); run faulty gears on the Simulator')
+        raise ParameterError(f'{what}: seeded faults (fault severity, pitting amplitude, run-out) '
+                             'are not supported on the lane-batched kernel (point '
+                             f'{faulty[0]}); run faulty gears on the Simulator')
     return np.ascontiguousarray(np.stack([pack(p) for p in plist]))
 
 

@@ -12,6 +12,7 @@ import yaml
 
 from ..contract import NODE_NAME
 from . import spec
+from .errors import ParameterError
 from .params import GearParams, PARAM_NAMES
 
 PACKAGE = 'gear_dyn_ros'
@@ -54,14 +55,14 @@ def read_ros_parameters(path: str, node_name: str = NODE_NAME) -> Dict[str, Any]
         if isinstance(section, dict):
             merged.update(section.get('ros__parameters', {}) or {})
     if not merged:
-        raise ValueError(f'{path}: no "{node_name}: ros__parameters:" section')
+        raise ParameterError(f'{path}: no "{node_name}: ros__parameters:" section')
     return merged
 
 
 def parse_override(text: str) -> Dict[str, Any]:
     """``name:=value`` as ``ros2 run ... -p`` takes it (value parsed as YAML)."""
     if ':=' not in text:
-        raise ValueError(f'override {text!r} is not of the form name:=value')
+        raise ParameterError(f'override {text!r} is not of the form name:=value')
     name, value = text.split(':=', 1)
     return {name.strip(): load_yaml(value)}
 

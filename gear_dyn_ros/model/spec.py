@@ -17,6 +17,8 @@ from dataclasses import dataclass, field, Field, fields, replace
 import math
 from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
+from .errors import ParameterError
+
 SPEC_KEY = 'gear_dyn_spec'
 
 
@@ -102,38 +104,39 @@ def _is_number(v: Any) -> bool:
 
 
 def check_value(name: str, value: Any, kind: str, s: Spec) -> None:
-    """Raise ValueError naming ``name`` if ``value`` is not of ``kind`` or breaks ``s``."""
+    """Raise ParameterError (a ValueError) naming ``name`` if ``value`` is not of ``kind`` or
+    breaks ``s``."""
     if kind == 'bool':
         if not isinstance(value, bool):
-            raise ValueError(f'{name}: expected a bool')
+            raise ParameterError(f'{name}: expected a bool')
         return
     if kind == 'str':
         if not isinstance(value, str):
-            raise ValueError(f'{name}: expected a string, got {type(value).__name__}')
+            raise ParameterError(f'{name}: expected a string, got {type(value).__name__}')
         if s.choices and value not in s.choices:
-            raise ValueError(f'{name}: {value!r} not one of {s.choices}')
+            raise ParameterError(f'{name}: {value!r} not one of {s.choices}')
         return
     if kind == 'int' and not (isinstance(value, int) and not isinstance(value, bool)):
         if _is_number(value):
-            raise ValueError(f'{name}: expected an integer')
+            raise ParameterError(f'{name}: expected an integer')
     values = list(value) if kind == 'float_array' and isinstance(value, (list, tuple)) \
         else [value]
     if kind == 'float_array' and not isinstance(value, (list, tuple)):
-        raise ValueError(f'{name}: expected a list of numbers')
+        raise ParameterError(f'{name}: expected a list of numbers')
     for v in values:
         if not _is_number(v):
-            raise ValueError(f'{name}: expected a number, got {type(v).__name__}')
+            raise ParameterError(f'{name}: expected a number, got {type(v).__name__}')
         if not math.isfinite(v):
-            raise ValueError(f'{name}: must be finite, got {v}')
+            raise ParameterError(f'{name}: must be finite, got {v}')
     for v in values:
         low = s.lo is not None and (v < s.lo or (s.lo_open and v == s.lo))
         high = s.hi is not None and (v > s.hi or (s.hi_open and v == s.hi))
         if low or high:
             note = f' ({s.note})' if s.note else ''
-            raise ValueError(f'{name}: {v} outside {s.bounds_text()}{note}')
+            raise ParameterError(f'{name}: {v} outside {s.bounds_text()}{note}')
     if s.lengths and len(values) not in s.lengths:
-        raise ValueError(f'{name}: needs {" or ".join(map(str, s.lengths))} values, '
-                         f'got {len(values)}')
+        raise ParameterError(f'{name}: needs {" or ".join(map(str, s.lengths))} values, '
+                             f'got {len(values)}')
 
 
 def validate_fields(obj: Any) -> None:
@@ -149,7 +152,7 @@ def changed(obj: Any, changes: Dict[str, Any],
     known = specs(type(obj))
     unknown = sorted(set(changes) - set(known))
     if unknown:
-        raise ValueError(f'unknown parameter(s): {unknown}')
+        raise ParameterError(f'unknown parameter(s): {unknown}')
     new = replace(obj, **changes)
     validate_fields(new)
     if check is not None:

@@ -14,12 +14,10 @@ messages whose channel never appeared are dropped and counted.
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import dataclass, field
 import io
 import os
 import struct
-import sys
 import tempfile
 from typing import BinaryIO, Dict, Iterator, List, Optional, Tuple
 import zlib
@@ -309,25 +307,3 @@ def _rewrite(src: BinaryIO, dst: BinaryIO, compression: CompressionType,
     for record in _records(src, report):
         rewriter.add(record)
     rewriter.finish()
-
-
-def main(argv: Optional[List[str]] = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog='recover', description='Rewrite a truncated/damaged MCAP recording into a '
-        'complete, indexed file and report how many messages were saved.')
-    parser.add_argument('input', help='the broken .mcap file')
-    parser.add_argument('-o', '--output', help='output file (default: INPUT.recovered.mcap)')
-    parser.add_argument('--compression', default='zstd', choices=tuple(COMPRESSIONS))
-    parser.add_argument('-f', '--force', action='store_true', help='overwrite the output')
-    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-    try:
-        report = recover(args.input, args.output, args.compression, overwrite=args.force)
-    except KeyboardInterrupt:
-        print(f'recover: {args.input}: interrupted; nothing written', file=sys.stderr)
-        return 130
-    print(report.summary(), file=sys.stdout if report.ok else sys.stderr)
-    return 0 if report.ok else 1
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -4,6 +4,8 @@
         [--exclude T ...] [--delay S] [--wait-subscribers S] [--clock-rate HZ | --no-clock]
         [--ros-args ...]
 
+(the executable's arguments and ``main()`` are in ``gear_dyn_ros/cli/replay.py``)
+
 Why raw bytes: no decode/encode round trip, so subscribers receive bit-identical messages and
 files of any ros2-profile writer replay as long as their types are installed (the class is
 imported from the schema name).  Only ``cdr`` channels with ``ros2msg`` schemas are replayed;
@@ -19,18 +21,13 @@ destroys the node and shuts rclpy down itself, and the exit code is 0.
 
 from __future__ import annotations
 
-import argparse
 import signal
-import sys
 import time
 from typing import Any, Dict, List, Optional, Sequence
 
-import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from .typed_reading import message_class, qos_profile, recorded_qos
@@ -71,30 +68,6 @@ class StopFlag:
         return self._set
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='replay', description=__doc__.split('\n\n')[0])
-    p.add_argument('file', help='the .mcap recording')
-    p.add_argument('-r', '--rate', type=float, default=1.0,
-                   help='time scale: 2 = twice as fast; 0 = as fast as possible (default 1)')
-    p.add_argument('-s', '--start', type=float, default=0.0,
-                   help='skip this many seconds (recording time) from the first message')
-    p.add_argument('-l', '--loop', action='store_true', help='replay again and again')
-    p.add_argument('-t', '--topics', nargs='+', default=None,
-                   help='replay only these topics (default: all)')
-    p.add_argument('-x', '--exclude', nargs='+', default=(), help='topics not to replay')
-    p.add_argument('--delay', type=float, default=0.0,
-                   help='wall seconds to wait after creating the publishers')
-    p.add_argument('--wait-subscribers', type=float, default=0.0, metavar='TIMEOUT',
-                   help='wait up to TIMEOUT s until every publisher has a subscriber')
-    p.add_argument('--clock-rate', type=float, default=100.0,
-                   help='Hz of the synthesised /clock when the file has none (default 100)')
-    p.add_argument('--no-clock', action='store_true', help='never publish /clock')
-    p.add_argument('--allow-truncated', action='store_true',
-                   help='replay what is readable of a file without summary (default: refuse '
-                   'and advise `recover`)')
-    return p
-
-
 def open_recording(path: str, allow_truncated: bool = False) -> RunReader:
     """The recording, or :class:`ReplayError` saying in one line why it cannot be read (a
     file without summary is refused, with the advice to run ``recover``, unless allowed)."""
@@ -127,8 +100,11 @@ class ReplayNode:
                  topics: Optional[List[str]] = None, exclude: Sequence[str] = (),
                  clock_rate: float = 100.0, no_clock: bool = False,
                  node_name: str = 'gear_dyn_replay', context: Any = None,
-                 stop: Optional[StopFlag] = None, allow_truncated: bool = False) -> None:
-        self.run_reader = open_recording(path, allow_truncated)
+                 stop: Optional[StopFlag] = None, allow_truncated: bool = False,
+                 run_reader: Optional[RunReader] = None) -> None:
+        # ``run_reader``: the recording already opened (the CLI checks its arguments against
+        # the file before starting ROS); the node owns it from here on and closes it.
+        self.run_reader = run_reader or open_recording(path, allow_truncated)
         try:
             self.topics = replayable_topics(self.run_reader, topics, exclude, no_clock)
         except ReplayError:
@@ -226,7 +202,7 @@ class ReplayNode:
         self.node.destroy_node()
 
 
-def _stop_on_signals(stop: StopFlag) -> None:
+def stop_on_signals(stop: StopFlag) -> None:
     """SIGINT and SIGTERM only ask the replay loop to stop (see the module docstring)."""
     def handler(signum: int, frame: Any) -> None:
         stop.set()
@@ -235,51 +211,3 @@ def _stop_on_signals(stop: StopFlag) -> None:
 
 
 RCLError = _rclpy.RCLError
-
-
-def main(argv: Optional[List[str]] = None) -> int:
-    stop = StopFlag()
-    _stop_on_signals(stop)
-    argv = sys.argv if argv is None else argv
-    args = build_parser().parse_args(remove_ros_args(args=argv)[1:])
-    try:
-        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # noqa: B902 - bad --ros-args, rcl errors: one line, no trace
-        print(f'replay: cannot start ROS 2: {exc}', file=sys.stderr)
-        return 1
-    replay = None
-    code = 0
-    try:
-        replay = ReplayNode(args.file, rate=args.rate, start=args.start, loop=args.loop,
-                            topics=args.topics, exclude=list(args.exclude),
-                            clock_rate=args.clock_rate, no_clock=args.no_clock, stop=stop,
-                            allow_truncated=args.allow_truncated)
-        log = replay.node.get_logger()
-        if args.wait_subscribers > 0 and not replay.wait_for_subscribers(args.wait_subscribers):
-            if not stop.is_set():
-                log.warning('not every topic has a subscriber; replaying anyway')
-        if args.delay > 0:
-            stop.wait(args.delay)
-        t0 = time.monotonic()
-        n = replay.run()
-        log.info(f'replayed {n} messages on {len(replay.topics)} topics '
-                 f'in {time.monotonic() - t0:.3f} s' + (' (stopped)' if stop.is_set() else ''))
-        # Give reliable subscribers a moment to fetch the last samples before we vanish.
-        stop.wait(0.3)
-    except (ReplayError, McapReadError) as exc:
-        print(f'replay: {exc}', file=sys.stderr)
-        code = 1
-    except RCLError:
-        # A publish racing the end of the context after a stop request is the stop, not an
-        # error (seen once in a test under load); anything else is.
-        if not stop.is_set() and rclpy.ok():
-            raise
-    finally:
-        if replay is not None:
-            replay.destroy()
-        rclpy.try_shutdown()
-    return code
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -14,7 +14,6 @@ seeded faults are model parameters now) would have no model: they are listed in
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import dataclass, field
 import math
 from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
@@ -178,31 +177,3 @@ def run_scenario(scenario: Scenario, sim: Optional[Simulator] = None,
             run.applied.append((t0, applied))
         run.diverged = run.diverged or chunk.diverged
     return run
-
-
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    """Run a scenario file offline and save the samples to an .npz (t, raw, acc, schedule)."""
-    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('scenario', help='scenario YAML file')
-    ap.add_argument('-o', '--output', help='.npz file to write')
-    ap.add_argument('--duration', type=float, help='s of simulation time (default: the file)')
-    ap.add_argument('--sample-rate', type=float, default=51200.0, help='[Hz]')
-    args = ap.parse_args(argv)
-    try:
-        scenario = Scenario.load(args.scenario)
-    except ValueError as e:
-        ap.exit(2, f'error: {e}\n')
-    run = run_scenario(scenario, duration=args.duration, sample_rate=args.sample_rate)
-    t = run.t
-    print(f'{scenario.name or args.scenario}: {t.size} samples over '
-          f'{t[-1] - t[0] if t.size else 0.0:.4g} s, {len(run.applied)} change sets'
-          + (', DIVERGED' if run.diverged else ''))
-    if args.output:
-        sched = scenario.schedule(t - run.t_offset)
-        np.savez(args.output, t=t, raw=run.raw, acc=run.acc,
-                 **{f'schedule_{k}': v for k, v in sched.items()})
-    return 1 if run.diverged else 0
-
-
-if __name__ == '__main__':
-    raise SystemExit(main())

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from gear_dyn_ros.analysis.run.analyze import analyze_arrays, recording_segments, simulate_arrays
-from gear_dyn_ros.cli.analysis import analyze_main
+from gear_dyn_ros.cli.analyze import main as analyze_main
 
 FIXTURES = Path(os.environ.get('GEAR_DYN_FIXTURES',
                                Path(__file__).resolve().parents[1] / 'fixtures'))

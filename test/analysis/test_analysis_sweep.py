@@ -82,8 +82,8 @@ def test_result_files_round_trip(tmp_path):
 
 def test_bifurcation_cli_writes_diagram_points_and_classes(tmp_path):
     out = tmp_path / 'bif'
-    cmd = [sys.executable, '-c', 'import sys; from gear_dyn_ros.cli.analysis import '
-           'bifurcation_main as m; sys.exit(m(sys.argv[1:]))',
+    cmd = [sys.executable, '-c', 'import sys; from gear_dyn_ros.cli.bifurcation import '
+           'main as m; sys.exit(m(sys.argv[1:]))',
            '--start', '0.9', '--stop', '1.1', '--step', '0.05', '--transient', '300',
            '--record', '30', '--lyapunov', '--out', str(out), '--name', 'w']
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)

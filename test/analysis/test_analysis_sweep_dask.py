@@ -83,8 +83,8 @@ def test_bifurcation_cli_on_workers_writes_the_serial_files(tmp_path):
 
     def run(out, *extra):
         r = subprocess.run([sys.executable, '-c',
-                            'import sys; from gear_dyn_ros.cli.analysis import '
-                            'bifurcation_main as m; sys.exit(m(sys.argv[1:]))',
+                            'import sys; from gear_dyn_ros.cli.bifurcation import '
+                            'main as m; sys.exit(m(sys.argv[1:]))',
                             *common, '--out', str(out), *extra],
                            capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, r.stderr

@@ -109,7 +109,7 @@ FIXTURE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 def test_a_recording_without_shaft_angles_skips_the_nvh_part_only(tmp_path, capsys):
-    from gear_dyn_ros.cli.analysis import analyze_main
+    from gear_dyn_ros.cli.analyze import main as analyze_main
     assert analyze_main([FIXTURE, '--nvh-only', '--out', str(tmp_path)]) == 2
     assert 'neither ~/joint_states nor tacho pulses' in capsys.readouterr().err
     assert analyze_main([FIXTURE, '--lyapunov-periods', '0', '--out', str(tmp_path)]) == 0

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from gear_dyn_ros.analysis.run.analyze import analyze_direct, public, simulate_arrays
-from gear_dyn_ros.cli.analysis import analyze_main, reproduce_main
+from gear_dyn_ros.cli.analyze import main as analyze_main
+from gear_dyn_ros.cli.reproduce import main as reproduce_main
 from gear_dyn_ros.model import GearParams
 
 

@@ -20,7 +20,8 @@ from recording_fake_source import make_messages
 
 from gear_dyn_ros import contract
 from gear_dyn_ros.recording.reader import McapReadError, RunReader
-from gear_dyn_ros.recording.recover import main as recover_main, recover
+from gear_dyn_ros.cli.recover import main as recover_main
+from gear_dyn_ros.recording.recover import recover
 from gear_dyn_ros.ros.typed_reading import message_class as import_type
 
 HERE = Path(__file__).resolve().parent

@@ -76,7 +76,7 @@ def test_recording_modules_import_no_rclpy(tmp_path):
         'import sys\n'
         'from gear_dyn_ros.recording import cdr, reader, recover, schemas, writer\n'
         'from gear_dyn_ros.analysis.run import analyze\n'
-        'from gear_dyn_ros.cli import analysis as cli\n'
+        'from gear_dyn_ros.cli import analyze as cli\n'
         f'run = reader.RunReader({str(FIXTURES / "chaotic_omega1p6.mcap")!r})\n'
         'n = len(run.samples()) + len(run.poincare()) + len(run.events())\n'
         'n += len(run.parameter_changes()) + sum(1 for _ in run.decoded())\n'

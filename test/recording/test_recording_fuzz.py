@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, settings, strategies as st
 from hypothesis import event, given
 from mcap.reader import make_reader
 
-from gear_dyn_ros.cli.analysis import analyze_main
+from gear_dyn_ros.cli.analyze import main as analyze_main
 from gear_dyn_ros.recording.reader import McapReadError, RunReader
 from gear_dyn_ros.recording.recover import recover
 from gear_dyn_ros.ros.replay import ReplayError, ReplayNode

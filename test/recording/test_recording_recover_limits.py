@@ -10,7 +10,8 @@ from mcap.reader import make_reader
 import pytest
 
 from bad_files import fingerprint, small_recording
-from gear_dyn_ros.recording.recover import main as recover_main, recover
+from gear_dyn_ros.cli.recover import main as recover_main
+from gear_dyn_ros.recording.recover import recover
 from gear_dyn_ros.recording.writer import McapRecorder
 
 MEMORY_LIMIT = 300 << 20            # issue 9: at most 300 MB whatever the file size
@@ -97,7 +98,7 @@ def test_recover_streams_a_file_larger_than_its_memory_limit(tmp_path):
         resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
 
     proc = subprocess.run(
-        [sys.executable, '-m', 'gear_dyn_ros.recording.recover', str(src), '-o', str(out)],
+        [sys.executable, '-m', 'gear_dyn_ros.cli.recover', str(src), '-o', str(out)],
         capture_output=True, text=True, timeout=600, preexec_fn=limit)
     assert proc.returncode == 0, proc.stderr
     assert f'saved {complete} messages' in proc.stdout

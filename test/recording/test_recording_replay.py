@@ -126,7 +126,7 @@ class Listener:
 
 
 def _replay(*args, wait=True):
-    cmd = [sys.executable, '-m', 'gear_dyn_ros.ros.replay', *map(str, args),
+    cmd = [sys.executable, '-m', 'gear_dyn_ros.cli.replay', *map(str, args),
            '--wait-subscribers', '15']
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=dict(os.environ))
@@ -210,7 +210,7 @@ def test_foreign_file_topic_filter_loop_and_synthesised_clock(context, foreign_r
 def test_replay_reports_bad_file(tmp_path):
     bad = tmp_path / 'x.mcap'
     bad.write_bytes(b'garbage')
-    proc = subprocess.run([sys.executable, '-m', 'gear_dyn_ros.ros.replay', str(bad)],
+    proc = subprocess.run([sys.executable, '-m', 'gear_dyn_ros.cli.replay', str(bad)],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 1 and 'not an MCAP' in proc.stderr
 

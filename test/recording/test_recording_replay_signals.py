@@ -24,7 +24,7 @@ def test_replay_stops_cleanly_on_signal(context, signum):
     try:
         for attempt in range(TRIES):
             proc = subprocess.Popen(
-                [sys.executable, '-m', 'gear_dyn_ros.ros.replay', str(FIXTURE), '--loop',
+                [sys.executable, '-m', 'gear_dyn_ros.cli.replay', str(FIXTURE), '--loop',
                  '--rate', '0.5', '--topics', '/gear_dyn/poincare', '/gear_dyn/samples'],
                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                 env=dict(os.environ))

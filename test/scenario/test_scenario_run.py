@@ -10,7 +10,8 @@ import pytest
 from gear_dyn_ros.model import GearParams, Simulator
 from gear_dyn_ros.model.layout import R_MESH
 from gear_dyn_ros.scenario.format import Scenario
-from gear_dyn_ros.scenario.offline import main, run_scenario
+from gear_dyn_ros.cli.scenario import main
+from gear_dyn_ros.scenario.offline import run_scenario
 
 EXAMPLES = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'scenarios')
 

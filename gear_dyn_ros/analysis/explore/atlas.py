@@ -26,11 +26,12 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from ...model import kernel, lanes
-from ...model.derived import derive, lane_table, static_equilibrium
+from ...model.derived import derive, has_faults, lane_table, static_equilibrium
 from ...model.layout import PHI, T_COS
 from ...model.params import GearParams, STRUCTURAL, UNITS
 from ...dynamics import poincare as pc
 from ...dynamics.lyapunov import DEFAULT_D0
+from .errors import ExploreError
 from .points import Plan, run_points, STATUS_OK
 from .sweep import point_params
 
@@ -64,28 +65,28 @@ class Axis:
         """``name:start:stop:count``, e.g. ``omega_h:0.2:2.3:421``."""
         parts = text.split(':')
         if len(parts) != 4:
-            raise ValueError(f'axis {text!r}: expected name:start:stop:count')
+            raise ExploreError(f'axis {text!r}: expected name:start:stop:count')
         name = parts[0].strip()
         try:
             start, stop = float(parts[1]), float(parts[2])
             count = int(parts[3])
         except ValueError:
-            raise ValueError(f'axis {text!r}: start and stop must be numbers and count an '
-                             f'integer') from None
+            raise ExploreError(f'axis {text!r}: start and stop must be numbers and count an '
+                               f'integer') from None
         return cls(name, start, stop, count)
 
     def check(self, base: GearParams) -> None:
         """Clear errors for an unknown or read-only parameter or an empty/inverted range."""
         if self.name in STRUCTURAL:
-            raise ValueError(f'axis {self.name!r}: read-only (structural) parameter; an atlas '
-                             f'varies live parameters only')
+            raise ExploreError(f'axis {self.name!r}: read-only (structural) parameter; an atlas '
+                               f'varies live parameters only')
         if not (math.isfinite(self.start) and math.isfinite(self.stop)):
-            raise ValueError(f'axis {self.name!r}: start and stop must be finite')
+            raise ExploreError(f'axis {self.name!r}: start and stop must be finite')
         if self.count < 1:
-            raise ValueError(f'axis {self.name!r}: empty range (count {self.count})')
+            raise ExploreError(f'axis {self.name!r}: empty range (count {self.count})')
         if self.count > 1 and not self.stop > self.start:
-            raise ValueError(f'axis {self.name!r}: inverted or empty range {self.start} .. '
-                             f'{self.stop} (need start < stop)')
+            raise ExploreError(f'axis {self.name!r}: inverted or empty range {self.start} .. '
+                               f'{self.stop} (need start < stop)')
         for v in (self.start, self.stop):
             point_params(base, self.name, v)        # unknown names and bounds: ValueError
 
@@ -138,17 +139,22 @@ class AtlasSpec:
         self.x.check(self.base)
         self.y.check(self.base)
         if self.x.name == self.y.name:
-            raise ValueError(f'x and y are both {self.x.name!r}')
+            raise ExploreError(f'x and y are both {self.x.name!r}')
         names = (self.x.name, self.y.name)
         if 'load_coefficient' in names and 'lambda_e' in names:
-            raise ValueError('load_coefficient sets lambda_e: do not vary both')
+            raise ExploreError('load_coefficient sets lambda_e: do not vary both')
         if self.transient_periods < 0 or self.record_periods < 4:
-            raise ValueError('need --transient >= 0 and --record >= 4 mesh periods')
+            raise ExploreError('need --transient >= 0 and --record >= 4 mesh periods')
         if self.tile_rows < 1 or self.tile_cols < 1:
-            raise ValueError('tile sizes must be >= 1')
+            raise ExploreError('tile sizes must be >= 1')
         for yv in (self.y.start, self.y.stop):       # corners: combined bounds
             for xv in (self.x.start, self.x.stop):
-                point_params(point_params(self.base, self.y.name, yv), self.x.name, xv)
+                p = point_params(point_params(self.base, self.y.name, yv), self.x.name, xv)
+                if has_faults(p):   # an axis is linear: faulty inside means faulty at a corner
+                    raise ExploreError(
+                        f'{self.x.name} = {xv:g}, {self.y.name} = {yv:g}: a seeded fault; the '
+                        'atlas runs on the lane-batched kernel, which has no fault terms (run '
+                        'faulty gears on the Simulator: analyze --direct, scenario)')
 
     def memory_bytes(self) -> int:
         """What the assembled atlas holds (section points dominate), plus one tile in flight."""
@@ -348,7 +354,7 @@ def check_memory(spec: AtlasSpec, available: Optional[int] = None) -> None:
         available = available_memory()
     need = spec.memory_bytes()
     if need > MAX_MEMORY_FRACTION * available:
-        raise ValueError(f'too many points for the memory: {spec.x.count} x {spec.y.count} '
-                         f'points with {spec.record_periods} recorded periods need about '
-                         f'{need / 2**30:.1f} GiB, {available / 2**30:.1f} GiB are free; '
-                         f'use fewer points or --record periods')
+        raise ExploreError(f'too many points for the memory: {spec.x.count} x {spec.y.count} '
+                           f'points with {spec.record_periods} recorded periods need about '
+                           f'{need / 2**30:.1f} GiB, {available / 2**30:.1f} GiB are free; '
+                           f'use fewer points or --record periods')

@@ -35,6 +35,7 @@ from ...model.params import GearParams, LIVE
 from ...dynamics.classify import (label_points, LYAP_CHAOS,  # noqa: F401 (re-exported)
                                   SETTLING_RATIO)
 from ...dynamics.lyapunov import DEFAULT_D0, estimate_from_logs, lane_exponents
+from .errors import ExploreError
 from .points import Plan, run_points, STATUS_DIVERGED, STATUS_OK  # noqa: F401
 from .sweep_result import SweepResult
 
@@ -99,7 +100,7 @@ def refine_exponents(res: SweepResult, base: GearParams, periods: int = 600,
     the scalar two-trajectory estimator).  Returns the number of points refined.
     """
     if res.state_end is None:
-        raise ValueError('the sweep result holds no final states')
+        raise ExploreError('the sweep result holds no final states')
     if which is None:
         which = np.nonzero((res.period == 0) & (res.status == STATUS_OK))[0]
     which = np.asarray(which, dtype=np.int64)
@@ -161,9 +162,9 @@ def point_params(base: GearParams, name: str, value: float) -> GearParams:
     not_scalar = ('steps_per_period', 'force_sign', 'bearing_damping_ratios',
                   'bearing_half_clearance', 'split_at_clearances')
     if name not in LIVE or name in not_scalar:
-        raise ValueError(f'cannot sweep {name!r}: choose a live scalar parameter '
-                         f'(omega_h, zeta, f_m, lambda_e, epsilon, half_backlash, ...) or '
-                         f'load_coefficient')
+        raise ExploreError(f'cannot sweep {name!r}: choose a live scalar parameter '
+                           f'(omega_h, zeta, f_m, lambda_e, epsilon, half_backlash, ...) or '
+                           f'load_coefficient')
     return base.with_changes(**{name: float(value)})
 
 
@@ -219,7 +220,7 @@ def _load_checkpoint(checkpoint: Optional[str], resume: bool, key: str) -> Optio
         return None
     z = np.load(checkpoint, allow_pickle=False)
     if str(z['key']) != key:
-        raise ValueError(f'{checkpoint} belongs to a different sweep configuration')
+        raise ExploreError(f'{checkpoint} belongs to a different sweep configuration')
     return {k: z[k].copy() for k in z.files if k != 'key'}
 
 
@@ -234,13 +235,13 @@ def setup(base: GearParams, name: str, values: Sequence[float], transient_period
           d0: float = DEFAULT_D0, limit: float = 1.0e3) -> Setup:
     """Check the inputs and build the tables, segments and identity of a sweep."""
     if mode not in ('continuation', 'fresh'):
-        raise ValueError("mode must be 'continuation' or 'fresh'")
+        raise ExploreError("mode must be 'continuation' or 'fresh'")
     if direction not in ('up', 'down'):
-        raise ValueError("direction must be 'up' or 'down'")
+        raise ExploreError("direction must be 'up' or 'down'")
     values = np.asarray(values, dtype=np.float64)
     n = values.size
     if n == 0:
-        raise ValueError('no parameter values to sweep')
+        raise ExploreError('no parameter values to sweep')
     tables = _tables([point_params(base, name, float(v)) for v in values])
     order = np.arange(n, dtype=np.int64)
     if direction == 'down':

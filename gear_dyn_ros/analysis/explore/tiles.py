@@ -8,7 +8,9 @@ The client writes every tile's arrays to ``<out>/tiles/`` as soon as the tile co
 * a worker killed mid-run loses only its tiles in flight: the scheduler re-runs them on the
   workers left (Dask's own fault tolerance; ``retries`` covers exceptions too);
 * a client killed mid-run and started again with ``resume=True`` loads the tiles already
-  written (checked against the atlas' identity key) and submits only the others.
+  written and submits only the others.  Each file carries the key of its own slot (the job's
+  identity and the tile index, :func:`tile_key`), so a tile copied over another slot, left by
+  another job, or truncated is computed again, never reused.
 
 A tile is a pure function of its specification, so the result is bit-identical however the
 tiles were spread.
@@ -16,19 +18,24 @@ tiles were spread.
 
 from __future__ import annotations
 
+import concurrent.futures
+import hashlib
 import logging
 import os
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple
+import zipfile
+import zlib
 
 import numpy as np
 
 from .atlas import AtlasResult, AtlasSpec, run_tile, TileSpec
+from .errors import ExploreError
 
 TILE_FIELDS = ('d', 'v', 'count', 'status', 'lyap', 'kinds', 'stats')
 DEFAULT_TIMEOUT_S = 10.0
 
 
-class SchedulerUnreachable(ConnectionError):
+class SchedulerUnreachable(ExploreError, ConnectionError):
     """The scheduler given with --scheduler did not answer within the time-out."""
 
 
@@ -63,67 +70,125 @@ def tile_path(tiles_dir: str, k: int) -> str:
     return os.path.join(tiles_dir, f'tile_{k:05d}.npz')
 
 
+def tile_key(key: str, k: int) -> str:
+    """The identity of tile slot ``k`` of the job ``key``: a tile file copied over another
+    slot, or left by another job, carries a different one and is computed again."""
+    return hashlib.sha1(f'{key}|tile {k}'.encode()).hexdigest()
+
+
 def write_tile(tiles_dir: str, k: int, key: str, arrays: Dict[str, np.ndarray],
                fields: Sequence[str] = TILE_FIELDS) -> None:
-    """Atomically: a kill never leaves half a tile file."""
+    """Atomically: a kill never leaves half a tile file.  Stores the job's ``key`` and the
+    slot's :func:`tile_key`."""
     path = tile_path(tiles_dir, k)
     tmp = path + '.tmp.npz'
-    np.savez(tmp, key=key, **{f: arrays[f] for f in fields})
+    np.savez(tmp, key=tile_key(key, k), job=key, **{f: arrays[f] for f in fields})
     os.replace(tmp, path)
+
+
+def load_tile(tiles_dir: str, k: int, key: str, fields: Sequence[str] = TILE_FIELDS
+              ) -> Tuple[Optional[Dict[str, np.ndarray]], Optional[str]]:
+    """(arrays, None) of tile ``k`` written by an earlier run of the same job into this very
+    slot, else (None, why not); (None, None) when there is no file."""
+    path = tile_path(tiles_dir, k)
+    if not os.path.exists(path):
+        return None, None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if str(z['key']) != tile_key(key, k):
+                job = str(z['job']) if 'job' in z.files else None
+                return None, ('written for another tile slot' if job == key else
+                              'written for another job (or by an older version)')
+            return {f: z[f].copy() for f in fields}, None
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        return None, f'unreadable ({type(exc).__name__}: {exc})'
 
 
 def read_tile(tiles_dir: str, k: int, key: str,
               fields: Sequence[str] = TILE_FIELDS) -> Optional[Dict[str, np.ndarray]]:
-    """A tile written by an earlier run of the same job, else None (absent or unreadable)."""
-    path = tile_path(tiles_dir, k)
-    if not os.path.exists(path):
-        return None
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            if str(z['key']) != key:
-                return None
-            return {f: z[f].copy() for f in fields}
-    except (OSError, ValueError, KeyError):
-        return None
+    """A tile written by an earlier run of the same job into slot ``k``, else None."""
+    return load_tile(tiles_dir, k, key, fields)[0]
+
+
+class ClusterLost(ExploreError):
+    """The scheduler (or every worker) went away mid-run; the tiles written stay."""
+
+
+# What the client raises when the cluster goes away under it: a closed connection (OSError),
+# futures cancelled with the connection, a time-out waiting for the scheduler.
+_LOST = (OSError, concurrent.futures.CancelledError, TimeoutError)
 
 
 def map_tiles(client, func: Callable[[Any], Dict[str, np.ndarray]], tiles: Sequence[Any],
               key: str, tiles_dir: str, fields: Sequence[str], resume: bool = False,
               on_result: Optional[Callable[[int, Dict[str, np.ndarray], bool], None]] = None,
-              label: str = 'tile') -> int:
+              label: str = 'tile',
+              on_stale: Optional[Callable[[int, str], None]] = None) -> int:
     """``func(tiles[k])`` for every k on the cluster, each result written to ``tiles_dir`` as it
-    completes; with ``resume`` the tiles already there (same ``key``) are reused.
+    completes; with ``resume`` the tiles already there (same job ``key``, same slot) are
+    reused, and ``on_stale(k, why)`` hears of each file that could not be (it is recomputed).
 
     ``on_result(k, arrays, reused)`` is called once per tile (reused ones first).  Returns the
     number of tiles reused.  A lost worker's tiles are re-run by the scheduler; ``retries``
-    covers tiles that raise.
+    covers tiles that raise; a lost scheduler raises :class:`ClusterLost`.
     """
     from distributed import as_completed
     os.makedirs(tiles_dir, exist_ok=True)
     todo = []
     for k in range(len(tiles)):
-        arrays = read_tile(tiles_dir, k, key, fields) if resume else None
+        arrays, why = load_tile(tiles_dir, k, key, fields) if resume else (None, None)
         if arrays is None:
             todo.append(k)
+            if why and on_stale:
+                on_stale(k, why)
         elif on_result:
             on_result(k, arrays, True)
-    futures = {client.submit(func, tiles[k], key=f'{label}-{key[:16]}-{k}', pure=False,
-                             retries=2): k for k in todo}
-    for fut in as_completed(list(futures)):
-        k = futures[fut]
-        arrays = fut.result()
-        write_tile(tiles_dir, k, key, arrays, fields)
-        if on_result:
-            on_result(k, arrays, False)
-        fut.release()
+    try:
+        futures = {client.submit(func, tiles[k], key=f'{label}-{key[:16]}-{k}', pure=False,
+                                 retries=2): k for k in todo}
+        for fut in as_completed(list(futures)):
+            k = futures[fut]
+            arrays = fut.result()
+            write_tile(tiles_dir, k, key, arrays, fields)
+            if on_result:
+                on_result(k, arrays, False)
+            fut.release()
+    except _LOST as exc:
+        if isinstance(exc, OSError) and getattr(exc, 'filename', None):
+            raise                           # a tile file that cannot be written: not the cluster
+        raise ClusterLost(f'lost the Dask cluster mid-run ({type(exc).__name__}: {exc}); the '
+                          f'finished tiles are in {tiles_dir}: rerun the same command with '
+                          f'--resume') from None
     return len(tiles) - len(todo)
 
 
+def quiet_client_logs() -> None:
+    """Let a command-line client's own one-line errors speak: distributed's client logs a
+    traceback of its reconnection attempts when the scheduler dies, before the futures fail
+    and :func:`map_tiles` raises :class:`ClusterLost` (the embedded cluster's processes are
+    silenced by ``LocalCluster(silence_logs=...)`` already)."""
+    logging.getLogger('distributed').setLevel(logging.CRITICAL)
+
+
+def close_quietly(client, cluster=None, timeout: float = 10.0) -> None:
+    """Close the client (and an embedded cluster) without hanging on, or raising about, a
+    scheduler that is already gone: the run's own result or error is what the user needs."""
+    try:
+        client.close(timeout=timeout)
+    except Exception:  # noqa: B902 - a dead scheduler's close errors say nothing new
+        pass
+    if cluster is not None:
+        cluster.close()
+
+
 def run_atlas(spec: AtlasSpec, client, tiles_dir: str, resume: bool = False,
-              on_tile: Optional[Callable[[int, int], None]] = None) -> Tuple[AtlasResult, int]:
+              on_tile: Optional[Callable[[int, int], None]] = None,
+              on_stale: Optional[Callable[[int, str], None]] = None
+              ) -> Tuple[AtlasResult, int]:
     """Compute (or reload) every tile; returns the atlas and the number of tiles reused.
 
-    ``on_tile(points_done, points_reused)`` is called after each tile (progress bar).
+    ``on_tile(points_done, points_reused)`` is called after each tile (progress bar),
+    ``on_stale(k, why)`` for each tile file ``resume`` found but could not reuse.
     """
     key = spec.key()
     tiles = spec.tiles()
@@ -140,7 +205,7 @@ def run_atlas(spec: AtlasSpec, client, tiles_dir: str, resume: bool = False,
             on_tile(done[0], done[1])
 
     reused = map_tiles(client, run_tile, tiles, key, tiles_dir, TILE_FIELDS, resume, put,
-                       'atlas')
+                       'atlas', on_stale)
     return result, reused
 
 

@@ -24,6 +24,7 @@ from ...model.derived import derive
 from ...model.params import GearParams
 from ...model.shafts import GEAR_TEETH, PINION_TEETH
 from . import campbell, condition, orders
+from ..errors import AnalysisError
 
 SHAFTS = (('pinion', PINION_TEETH, 256), ('gear', GEAR_TEETH, 1024))   # name, z, samples/rev
 RUN_UP_SPAN = 1.05          # max / min omega_h beyond which a run is a run-up (waterfall)
@@ -199,16 +200,16 @@ def from_recording(path: str) -> NvhInput:
         else:
             daq = run.daq()
             if 'pinion_accel_x' not in daq.channels or len(daq) < 2:
-                raise ValueError(f'{path}: neither ~/samples nor the DAQ pinion_accel_x '
-                                 'recorded')
+                raise AnalysisError(f'{path}: neither ~/samples nor the DAQ pinion_accel_x '
+                                    'recorded')
             t, x = daq.t, daq.channels['pinion_accel_x'].astype(float)
             name = SIGNAL + ' (~/daq pinion_accel_x)'
         joints = _joint_states(run, f'{node}/joint_states')
         events = run.events() if run.count(f'{node}/events') else None
     kt, kphi, how = _knots(joints, events)
     if kt.size < 2:
-        raise ValueError(f'{path}: neither ~/joint_states nor tacho pulses recorded: no shaft '
-                         'angle to track orders on')
+        raise AnalysisError(f'{path}: neither ~/joint_states nor tacho pulses recorded: no shaft '
+                            'angle to track orders on')
     params = to_gear_params(values)
     omega_n = derive(params).omega_n
     keep = (t >= kt[0]) & (t <= kt[-1])
@@ -259,7 +260,7 @@ def nvh_analysis(inp: NvhInput, out_dir: Optional[str] = None, stem: str = 'run'
                  ) -> Dict[str, Any]:
     """The NVH report (JSON-ready apart from keys starting with '_'); PNGs into out_dir."""
     if inp.t.size < 16:
-        raise ValueError('too few samples for an order analysis')
+        raise AnalysisError('too few samples for an order analysis')
     fs = inp.fs
     w0 = float(inp.omega_h[0])
     skip = TRANSIENT_PERIODS * 2 * math.pi / (w0 * inp.omega_n)
