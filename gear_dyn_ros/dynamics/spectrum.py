@@ -5,19 +5,29 @@ the mesh harmonics and every sub-harmonic ``omega_h/n`` with ``n | N`` are bin c
 window (normalised by its coherent gain) keeps the broadband part of chaotic signals from
 leaking far; a line on a bin reads its exact amplitude there and half of it on the two
 neighbouring bins.  Recorded sample rates need not divide the mesh period, so the transform is
-evaluated directly at the bin frequencies from the actual sample times (a plain rFFT when the
-grid divides it).
+evaluated at the bin frequencies from the actual sample times: a plain rFFT when the grid
+divides the record, a chirp-z transform (O(N log N)) on any other time grid, whatever the time
+of the record's start; the direct sum only for irregular sample times.
 """
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass
 import math
-from typing import List, Optional
+import sys
+import time
+from typing import List, Optional, Tuple
 
 import numpy as np
 
 from .classify import SPECTRUM_LATTICE_FRACTION
+
+# How many spectra each transform computed in this process ('rfft', 'chirp-z', 'direct'):
+# tests check that a recording takes a fast one, benchmarks report them.
+TRANSFORMS: Counter = Counter()
+# Terms (samples x bins) above which the direct sum announces itself and shows progress.
+DIRECT_ANNOUNCE_TERMS = 2e9
 
 
 @dataclass(frozen=True)
@@ -28,6 +38,7 @@ class Spectrum:
     amplitude: np.ndarray       # peak amplitude of a sinusoid on that bin (signal units)
     n_periods: int              # record length in mesh periods (bin width = 1/n_periods)
     mean: float                 # the removed mean (signal units)
+    method: str = 'rfft'        # 'rfft', 'chirp-z' (one time grid) or 'direct' (irregular)
 
     @property
     def bin_width(self) -> float:
@@ -38,8 +49,10 @@ def amplitude_spectrum(t: np.ndarray, x: np.ndarray, period: float, n_periods: i
                        t_start: Optional[float] = None, max_ratio: float = 6.0) -> Spectrum:
     """Spectrum of x(t) over ``n_periods`` mesh periods of length ``period`` from ``t_start``.
 
-    ``t`` must be uniformly spaced; samples in ``[t_start, t_start + n_periods * period)`` are
-    used.  Bins go up to ``max_ratio`` (and never past the Nyquist frequency).
+    Samples in ``[t_start, t_start + n_periods * period)`` are used.  Bins go up to
+    ``max_ratio`` (and never past the Nyquist frequency).  Samples on one time grid (missing
+    samples allowed) take the fast transforms; only irregular sample times take the direct
+    O(N K) sum, which says so on stderr and shows its progress when it is long.
     """
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
@@ -60,22 +73,93 @@ def amplitude_spectrum(t: np.ndarray, x: np.ndarray, period: float, n_periods: i
     per_sample = period / dt
     on_grid = abs(per_sample * n_periods - xs.size) < 1e-6 and abs(ts[0]) < 1e-9 * dt
     y = (xs - mean) * w
+    grid = None if on_grid else sample_grid(ts, dt, abs(t_start) + abs(float(ts[-1])))
     if on_grid:
+        method = 'rfft'
         coef = np.fft.rfft(y)[:k_max + 1]
-    elif _uniform(ts, dt):
-        coef = _bins_on_uniform_grid(y, ts[0], dt, length, k_max)
+    elif grid is not None:
+        method = 'chirp-z'
+        t0, step, index = grid
+        full = np.zeros(int(index[-1]) + 1)
+        full[index] = y                     # a missing sample is a zero term of the sum
+        coef = _bins_on_uniform_grid(full, t0, step, length, k_max)
     else:
+        method = 'direct'
         coef = _bins_direct(y, ts, length, k_max)
+    TRANSFORMS[method] += 1
     amp = 2.0 * np.abs(coef) / gain
     amp[0] = abs(coef[0]) / gain
     return Spectrum(ratio=np.arange(k_max + 1) / n_periods, amplitude=amp,
-                    n_periods=int(n_periods), mean=mean)
+                    n_periods=int(n_periods), mean=mean, method=method)
 
 
-def _uniform(ts: np.ndarray, dt: float) -> bool:
-    """Sample times on one grid to within a nanosecond (recorded stamps are ns-rounded)."""
-    grid = ts[0] + dt * np.arange(ts.size)
-    return bool(np.max(np.abs(ts - grid)) <= max(1e-9, 1e-6 * dt))
+def float_resolution(t_scale: float) -> float:
+    """What float64 resolves near ``t_scale`` seconds, with margin (64 ulp) [s]."""
+    return 64.0 * float(np.finfo(float).eps) * abs(t_scale)
+
+
+def grid_tolerance(dt: float, t_scale: float) -> float:
+    """How far a sample time may sit off its grid point and still count as on it [s].
+
+    Recorded stamps may be nanosecond-rounded (1 ns); a float64 time near ``t_scale`` seconds
+    resolves only ~2.2e-16 t_scale (2e-12 s at 10,000 s, 2e-9 s at 1e7 s): the larger of the
+    two, or a millionth of the spacing.  Each sample is held to it on its own: the spacing is
+    fitted to the whole record, so no error accumulates over its length.
+    """
+    return max(1e-9, 1e-6 * dt, float_resolution(t_scale))
+
+
+def _spacing(ts: np.ndarray, dt: float) -> Optional[float]:
+    """The grid spacing, refined from the median difference ``dt`` over ever longer spans
+    (16x each time, so a grid index is never off by one: the error of each estimate times
+    the next span stays far below half a sample)."""
+    step, m, n = dt, 1, ts.size
+    while m < n - 1:
+        m = min(n - 1, 16 * m)
+        k = round((ts[m] - ts[0]) / step)
+        if k < 1:
+            return None
+        step = (ts[m] - ts[0]) / k
+    return float(step)
+
+
+def sample_grid(ts: np.ndarray, dt: float, t_scale: float = 0.0
+                ) -> Optional[Tuple[float, float, np.ndarray]]:
+    """``(t0, step, index)`` with ``ts[i] = t0 + step * index[i]`` to within
+    :func:`grid_tolerance` (``index`` increasing; gaps allowed up to 4x the samples), or None
+    for irregular sample times.  ``dt`` is a spacing estimate (the median difference),
+    ``t_scale`` the largest absolute time of the record.
+
+    The plain grid ``ts[0] + dt * i`` is kept when it holds to float resolution (so results
+    of records that start at t = 0 stay what they were); otherwise spacing and origin are
+    fitted by least squares.  Why not the median alone: at sim t = 100 s its error (4e-15 s,
+    float64 resolution there) times 325,000 samples exceeds a nanosecond, and a nanosecond is
+    2e-4 rad at the highest bins.
+    """
+    n = ts.size
+    if not (n >= 2 and dt > 0.0 and math.isfinite(dt)):
+        return None
+    t_scale = max(abs(t_scale), float(np.max(np.abs(ts))))
+    plain = ts[0] + dt * np.arange(n)
+    if float(np.max(np.abs(ts - plain))) <= max(float_resolution(t_scale), 1e-12 * dt):
+        return float(ts[0]), dt, np.arange(n)
+    step = _spacing(ts, dt)
+    if step is None:
+        return None
+    index = np.rint((ts - ts[0]) / step).astype(np.int64)
+    if np.any(np.diff(index) < 1) or index[-1] >= 4 * n:
+        return None
+    ic = index - index.mean()
+    step = float(np.dot(ic, ts - ts.mean()) / np.dot(ic, ic))     # index increases: ic != 0
+    t0 = float(ts.mean() - step * index.mean())
+    if float(np.max(np.abs(ts - (t0 + step * index)))) > grid_tolerance(step, t_scale):
+        return None
+    return t0, step, index
+
+
+def _uniform(ts: np.ndarray, dt: float, t_scale: float = 0.0) -> bool:
+    """Sample times on one grid (:func:`sample_grid`), to within :func:`grid_tolerance`."""
+    return sample_grid(ts, dt, t_scale) is not None
 
 
 def _bins_on_uniform_grid(y: np.ndarray, t0: float, dt: float, length: float,
@@ -100,12 +184,24 @@ def _bins_on_uniform_grid(y: np.ndarray, t0: float, dt: float, length: float,
 
 
 def _bins_direct(y: np.ndarray, ts: np.ndarray, length: float, k_max: int) -> np.ndarray:
-    """The transform at the bin frequencies from arbitrary sample times (the slow fallback)."""
+    """The transform at the bin frequencies from arbitrary sample times: O(N K), quadratic in
+    the record length (K grows with it), so a long one says so and shows its progress."""
     coef = np.empty(k_max + 1, dtype=complex)
     step = max(1, 2_000_000 // max(1, y.size))
+    terms = float(y.size) * (k_max + 1)
+    loud = terms > DIRECT_ANNOUNCE_TERMS
+    if loud:
+        print(f'spectrum: {y.size} irregular sample times x {k_max + 1} bins: direct '
+              f'transform, {terms:.2g} terms (quadratic in the record length)',
+              file=sys.stderr, flush=True)
+    shown = time.monotonic()
     for k0 in range(0, k_max + 1, step):
         ks = np.arange(k0, min(k_max + 1, k0 + step))
         coef[ks] = np.exp(-2j * math.pi * np.outer(ks, ts) / length) @ y
+        if loud and time.monotonic() - shown > 5.0:
+            shown = time.monotonic()
+            print(f'spectrum: {100.0 * (ks[-1] + 1) / (k_max + 1):.0f} % of the bins',
+                  file=sys.stderr, flush=True)
     return coef
 
 

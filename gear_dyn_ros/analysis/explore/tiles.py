@@ -166,8 +166,13 @@ def quiet_client_logs() -> None:
     """Let a command-line client's own one-line errors speak: distributed's client logs a
     traceback of its reconnection attempts when the scheduler dies, before the futures fail
     and :func:`map_tiles` raises :class:`ClusterLost` (the embedded cluster's processes are
-    silenced by ``LocalCluster(silence_logs=...)`` already)."""
-    logging.getLogger('distributed').setLevel(logging.CRITICAL)
+    silenced by ``LocalCluster(silence_logs=...)`` already).  distributed configures its
+    loggers when imported (``distributed.client`` has a level of its own), so import it first
+    and quiet every one of them."""
+    import distributed  # noqa: F401 - its logging configuration, applied at import
+    for name in ['distributed', *logging.root.manager.loggerDict]:
+        if name == 'distributed' or name.startswith('distributed.'):
+            logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 def close_quietly(client, cluster=None, timeout: float = 10.0) -> None:
