@@ -7,6 +7,19 @@
 * :func:`recover.recover` - rewrite a truncated file into a complete, indexed one (streaming).
 * :mod:`schemas` - schema text, type hashes and QoS as plain data, as rosbag2 writes them.
 
+Errors (:mod:`errors`) have one root, so a caller that only needs "this recording failed"
+catches :class:`~errors.RecordingError`; each subclass keeps the built-in base callers
+caught before the root existed::
+
+    RecordingError
+    +-- McapReadError                   reader: missing, not MCAP, truncated or damaged
+    +-- RecorderError(OSError)          writer: the file cannot be created or written
+    +-- CdrError(ValueError)            cdr: the bytes do not decode as the schema says
+    +-- CloudDecodeError(ValueError)    cloud_decode: not a well-formed PointCloud2
+    +-- SchemaError(LookupError)        schemas: a type's definition is not to be found
+
+``recover.recover`` raises none of them on bad input: it returns a report that says why.
+
 The ROS side (recording parameters and services, the replay node, rclpy message classes and
 QoSProfiles) lives in ``gear_dyn_ros.ros``.
 """

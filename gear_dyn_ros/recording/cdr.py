@@ -22,10 +22,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from . import schemas
-
-
-class CdrError(ValueError):
-    """The bytes do not decode as the schema says (damaged, truncated or another encoding)."""
+from .errors import CdrError, SchemaError
 
 
 # type -> (struct code, size); 'string' and 'wstring' are handled apart.
@@ -69,7 +66,7 @@ def parse_fields(text: str, package: str) -> List[Field]:
             continue
         m = _FIELD.match(line)
         if m is None:
-            raise schemas.SchemaError(f'cannot parse field line {line!r}')
+            raise SchemaError(f'cannot parse field line {line!r}')
         if m.group(7):
             continue                                       # constant
         kind = m.group(1)

@@ -14,12 +14,10 @@ from typing import Any, Dict, List, Tuple
 
 import numpy as np
 
+from .errors import CloudDecodeError
+
 # PointField datatype -> numpy kind
 NUMPY_KINDS = {1: 'i1', 2: 'u1', 3: 'i2', 4: 'u2', 5: 'i4', 6: 'u4', 7: 'f4', 8: 'f8'}
-
-
-class CloudDecodeError(ValueError):
-    """The bytes are not a well-formed PointCloud2."""
 
 
 @dataclass(frozen=True)

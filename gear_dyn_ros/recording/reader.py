@@ -27,6 +27,7 @@ import numpy as np
 import zstandard
 
 from . import cdr, cloud_decode, schemas
+from .errors import CdrError, CloudDecodeError, McapReadError, SchemaError
 from .. import contract
 
 MAGIC = b'\x89MCAP0\r\n'
@@ -44,10 +45,6 @@ PARAMETERS_RECORD = contract.PARAMETERS_RECORD
 PARAMETER_EVENTS = contract.PARAMETER_EVENTS
 RECORD_SIZE_LIMIT = 1 << 30         # a length field beyond this is damage, not data
 _FOOTER_LEN = 1 + 8 + 8 + 8 + 4
-
-
-class McapReadError(Exception):
-    """The file is missing, not MCAP, truncated (no summary) or damaged."""
 
 
 @dataclass
@@ -267,7 +264,7 @@ def _schema_text(schema: Any) -> str:
     try:
         return bytes(schema.data).decode('utf-8')
     except (AttributeError, UnicodeDecodeError) as exc:
-        raise cdr.CdrError(f'unreadable schema: {exc}') from exc
+        raise CdrError(f'unreadable schema: {exc}') from exc
 
 
 class RunReader:
@@ -386,7 +383,7 @@ class RunReader:
             name = schema.name if schema else ''
             try:
                 name = schemas.normalize_type_name(name) if name else ''
-            except schemas.SchemaError:
+            except SchemaError:
                 pass
             out[ch.topic] = name
         return out
@@ -558,7 +555,7 @@ class RunReader:
             try:
                 dec = cdr.decoder_for(schema.name, _schema_text(schema))
                 value = dec.decode(msg.data)
-            except (cdr.CdrError, schemas.SchemaError) as exc:
+            except (CdrError, SchemaError) as exc:
                 raise McapReadError(f'{self.path}: cannot decode a {schema.name} message on '
                                     f'{ch.topic}: {exc}') from exc
             yield ch.topic, msg.log_time, value
@@ -585,7 +582,7 @@ class RunReader:
         for _, _, msg in self.raw_messages([topic]):
             try:
                 cols = cloud_decode.decode(msg.data).columns()
-            except cloud_decode.CloudDecodeError as exc:
+            except CloudDecodeError as exc:
                 raise McapReadError(f'{self.path}: undecodable PointCloud2 on {topic}: '
                                     f'{exc}') from exc
             for name, col in cols.items():
@@ -705,7 +702,7 @@ class RunReader:
             except (_Irregular, struct.error, UnicodeDecodeError, ValueError):
                 try:
                     stamp, statuses = _diagnostics_generic(msg.data, _schema_text(schema))
-                except (cdr.CdrError, schemas.SchemaError, AttributeError) as exc:
+                except (CdrError, SchemaError, AttributeError) as exc:
                     raise McapReadError(f'{self.path}: undecodable message on {topic}: '
                                         f'{exc}') from exc
             hdr = stamp * 1e-9
@@ -751,7 +748,7 @@ class RunReader:
     def _decode(self, schema: Any, msg: Any, topic: str) -> Any:
         try:
             return cdr.decoder_for(schema.name, _schema_text(schema)).decode(msg.data)
-        except (cdr.CdrError, schemas.SchemaError, AttributeError) as exc:
+        except (CdrError, SchemaError, AttributeError) as exc:
             raise McapReadError(f'{self.path}: undecodable message on {topic}: {exc}') from exc
 
     # -- lifetime ---------------------------------------------------------------------------

@@ -32,6 +32,8 @@ from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType, Writer
 import zstandard
 
+from .errors import RecordingError
+
 MAGIC = b'\x89MCAP0\r\n'
 COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                 'none': CompressionType.NONE}
@@ -82,7 +84,7 @@ class RecoveryReport:
                 + (f'\n  {topics}' if topics else ''))
 
 
-class _NotRecoverable(Exception):
+class _NotRecoverable(RecordingError):
     """The input cannot be read at all (one line for the user)."""
 
 

@@ -20,6 +20,8 @@ from typing import Any, Dict, List, Mapping, Tuple
 from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
 import yaml
 
+from .errors import SchemaError
+
 DELIMITER = '=' * 80 + '\n'
 SCHEMA_ENCODING = 'ros2msg'
 MESSAGE_ENCODING = 'cdr'
@@ -37,10 +39,6 @@ _THREE = re.compile(rf'^({_NAME})/({_NAME})/({_NAME})$')
 # rmw's "infinite" duration as rosbag2 serialises it.
 INFINITE_SEC = 9223372036
 INFINITE_NSEC = 854775807
-
-
-class SchemaError(LookupError):
-    """A type's definition cannot be found in the ament index."""
 
 
 def split_type_name(type_name: str) -> Tuple[str, str, str]:

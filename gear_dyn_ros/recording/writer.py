@@ -36,6 +36,7 @@ from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Metadata
 import zstandard
 
 from . import schemas
+from .errors import RecorderError
 from .. import contract
 
 MAGIC = b'\x89MCAP0\r\n'
@@ -62,10 +63,6 @@ def resolve_record_path(path: str) -> str:
     if path.endswith(os.sep) or os.path.isdir(path):
         return os.path.join(path, timestamped_name())
     return path
-
-
-class RecorderError(OSError):
-    """The file could not be created or written; the recorder has stopped."""
 
 
 class _FileTarget:
