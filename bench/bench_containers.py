@@ -31,7 +31,7 @@ import numpy as np
 from gear_dyn_ros import contract
 from gear_dyn_ros.model import GearParams, Simulator
 from gear_dyn_ros.recording import cloud_decode
-from gear_dyn_ros.recording.reader import decode_joint_trajectory
+from gear_dyn_ros.recording.fast_cdr import decode_joint_trajectory
 from gear_dyn_ros.recording.writer import McapRecorder
 from gear_dyn_ros.ros.encoders import cloud, messages
 from machine import cpu_model

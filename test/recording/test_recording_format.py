@@ -354,7 +354,7 @@ def test_indexed_reading_with_overlapping_chunks(tmp_path):
 
 def test_fast_decoders_agree_with_rclpy(recorded):
     from diagnostic_msgs.msg import DiagnosticArray
-    from gear_dyn_ros.recording.reader import decode_diagnostic_array
+    from gear_dyn_ros.recording.fast_cdr import decode_diagnostic_array
     from sensor_msgs.msg import PointCloud2
     path, published = recorded
     checked = 0
