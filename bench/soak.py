@@ -301,7 +301,7 @@ def soak_recorder(args: argparse.Namespace) -> Dict[str, Any]:
         'date': time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime()),
         'simulated_hours': args.recorder_hours, 'wall_s': time.monotonic() - w0,
         'messages': rec.message_count, 'bytes_written': sink.n,
-        'chunks': rec._chunk_count,
+        'chunks': rec.chunk_count,
         'rss_first_mb': points[0][1] / MB, 'rss_last_mb': points[-1][1] / MB,
         'rss_slope_mb_per_hour': slope_mb_per_hour(t_s, [p[1] for p in points], 60.0),
         'heap_growth_mb': (points[-1][2] - points[0][2]) / MB,

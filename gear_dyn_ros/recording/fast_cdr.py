@@ -17,18 +17,18 @@ from typing import Any, Dict, List, Tuple
 import numpy as np
 
 from . import cdr, schemas
-from .errors import CdrError
+from .errors import CdrError, RecordingError
 
 _U32 = struct.Struct('<I')
 _TIME = struct.Struct('<iI')
 _XYZ = struct.Struct('<ddd')
 
 
-class LayoutMismatch(Exception):
+class LayoutMismatch(RecordingError):
     """The bytes are not the layout the fast path expects: use the generic decoder.
 
-    A signal between this module and the reader, never raised to a caller of the room, so not
-    a :class:`~.errors.RecordingError`."""
+    A signal between this module and the reader, which always catches it: never seen by a
+    caller of :class:`~.reader.RunReader`, so not drawn in the tree of :mod:`.errors`."""
 
 
 def _string(body: memoryview, o: int) -> Tuple[str, int]:

@@ -5,11 +5,12 @@ valid when the disk fills up (truncate back to the last complete chunk and try t
 summary there), (b) count in the summary only what reached the file, (c) put schemas and
 channels at top level, flushed at once, so a file cut by SIGKILL is self-describing up to its
 last chunk, (d) cost little per message at 51.2 kHz, and (e) hold bounded memory however long
-it runs: each chunk's index record is serialised at once into a spool (RAM up to 1 MB, then an
-unlinked temporary file next to the recording) and streamed into the summary at close,
-where mcap's own writers keep every chunk index in RAM until the file is closed.  The record
-layouts come from the MCAP spec; every non-hot record is built with the ``mcap`` package's own
-record classes.
+it runs, where mcap's own writers keep every chunk index in RAM until the file is closed.
+
+This module is the recorder's state and its lock, the flush thread and what happens on a
+failure; the bytes are built elsewhere: :mod:`.chunks` (a chunk and its message indexes),
+:mod:`.summary` (the spooled chunk indexes, statistics, summary and footer) and
+:mod:`.targets` (a created file or a caller's stream: write, fsync, cut back).
 
 Layout follows rosbag2's MCAP storage in Jazzy: profile ``ros2``, schema ``pkg/msg/Type`` in
 ``ros2msg``, message encoding ``cdr``, channel metadata ``offered_qos_profiles`` and
@@ -19,108 +20,26 @@ Layout follows rosbag2's MCAP storage in Jazzy: profile ``ros2``, schema ``pkg/m
 from __future__ import annotations
 
 from array import array
-import datetime
 import os
 import struct
-import tempfile
 import threading
 import time
-from typing import Any, BinaryIO, Callable, Dict, Iterator, List, Optional, Sequence, Union
-import zlib
+from typing import Any, BinaryIO, Callable, Dict, Optional, Sequence, Union
 
-import lz4.frame
 from mcap.data_stream import RecordBuilder
-from mcap.opcode import Opcode
-from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex,
-                          Schema, Statistics, SummaryOffset)
-import zstandard
+from mcap.records import Channel, Header, Metadata, MetadataIndex, Schema
 
 from . import schemas
+from .chunks import COMPRESSIONS, compressor, encode_chunk
 from .errors import RecorderError
+from .summary import DATA_END, MAGIC, Summary
+from .targets import FileTarget, resolve_record_path, StreamTarget
 from .. import contract
 
-MAGIC = b'\x89MCAP0\r\n'
 LIBRARY = 'gear_dyn_ros recorder (MCAP, rosbag2 ros2 profile)'
-COMPRESSIONS = ('zstd', 'lz4', 'none')
-PARAMETER_EVENTS = contract.PARAMETER_EVENTS
-PARAMETER_EVENT_TYPE = contract.PARAMETER_EVENT_TYPE
-SPOOL_RAM = 1 << 20          # chunk index bytes kept in RAM before the spool moves to disk
 
 _MSG_HEAD = struct.Struct('<BQHIQQ')            # opcode, length, channel, sequence, log, pub
-_CHUNK_HEAD = struct.Struct('<BQQQQI')          # opcode, length, start, end, size, crc
-_INDEX_HEAD = struct.Struct('<BQHI')            # opcode, length, channel, array bytes
 _monotonic = time.monotonic
-
-
-def timestamped_name(prefix: str = 'gear_dyn') -> str:
-    """``gear_dyn_YYYYmmdd_HHMMSS_ffffff.mcap`` in local wall time (sorts by start time)."""
-    return datetime.datetime.now().strftime(f'{prefix}_%Y%m%d_%H%M%S_%f.mcap')
-
-
-def resolve_record_path(path: str) -> str:
-    """A folder (existing, or ending in '/') gets a timestamped file name; '~' is expanded."""
-    path = os.path.expanduser(path)
-    if path.endswith(os.sep) or os.path.isdir(path):
-        return os.path.join(path, timestamped_name())
-    return path
-
-
-class _FileTarget:
-    """A file the recorder created: raw fd writes, fsync, truncate on failure."""
-
-    def __init__(self, path: str) -> None:
-        parent = os.path.dirname(os.path.abspath(path))
-        os.makedirs(parent, exist_ok=True)
-        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-
-    def write(self, raw: bytes) -> None:
-        view = memoryview(raw)
-        while view:
-            view = view[os.write(self.fd, view):]
-
-    def sync(self) -> None:
-        os.fsync(self.fd)
-
-    def cut(self, size: int) -> None:
-        os.ftruncate(self.fd, size)
-        os.lseek(self.fd, size, os.SEEK_SET)
-
-    def close(self) -> None:
-        os.close(self.fd)
-
-
-class _StreamTarget:
-    """A caller's binary stream (``io.BytesIO``, an open file, a socket file...): flushed,
-    fsynced when it has a file descriptor, cut back when seekable, never closed by us."""
-
-    def __init__(self, stream: BinaryIO) -> None:
-        self.stream = stream
-
-    def write(self, raw: bytes) -> None:
-        view = memoryview(raw)
-        while view:
-            n = self.stream.write(view)
-            view = view[len(view) if n is None else n:]
-
-    def sync(self) -> None:
-        self.stream.flush()
-        try:
-            fd = self.stream.fileno()
-        except (AttributeError, OSError, ValueError):
-            return
-        os.fsync(fd)
-
-    def cut(self, size: int) -> None:
-        if not (hasattr(self.stream, 'seekable') and self.stream.seekable()):
-            raise OSError('stream is not seekable: cannot cut it back')
-        self.stream.truncate(size)
-        self.stream.seek(size)
-
-    def close(self) -> None:
-        try:
-            self.stream.flush()
-        except (OSError, ValueError):
-            pass
 
 
 class McapRecorder:
@@ -154,34 +73,24 @@ class McapRecorder:
         self._on_error = on_error
         self._fsync = fsync
         self._lock = threading.Lock()
-        self._compress = _compressor(compression, zstd_level)
+        self._compress = compressor(compression, zstd_level)
         self._error: Optional[str] = None
         self._closed = False
 
         self._schemas: Dict[str, int] = {}          # type name -> schema id
-        self._schema_records: List[Schema] = []
         self._channels: Dict[str, int] = {}         # topic -> channel id
-        self._channel_records: List[Channel] = []
         self._state: Dict[str, list] = {}         # topic -> [channel id, seq, index]
-        self._counts: Dict[int, int] = {}           # durable per-channel counts
-        self._chunk_count = 0
-        self._spool: Any = None                     # serialised ChunkIndex records
-        self._spool_good = 0                        # bytes of complete records in the spool
-        self._metadata_indexes: List[MetadataIndex] = []
-        self._metadata_count = 0
-        self._durable = 0                           # messages inside complete chunks
         self._dead = False                          # closed or failed: drop messages
-        self._t_min: Optional[int] = None
-        self._t_max = 0
+        self._summary: Optional[Summary] = None
         self._new_chunk()
 
         try:
-            self._out: Any = _FileTarget(self.path) if is_path else _StreamTarget(target)
+            self._out: Any = FileTarget(self.path) if is_path else StreamTarget(target)
         except OSError as exc:
             raise RecorderError(exc.errno, f'cannot create recording {self.path}: '
                                 f'{exc.strerror or exc}') from exc
         spool_dir = os.path.dirname(os.path.abspath(self.path)) if is_path else None
-        self._spool = tempfile.SpooledTemporaryFile(max_size=SPOOL_RAM, dir=spool_dir)
+        self._summary = Summary(spool_dir)
         self._good = 0                              # end of the last complete record group
         self._unsynced = False
         try:
@@ -212,12 +121,17 @@ class McapRecorder:
     @property
     def message_count(self) -> int:
         """Messages accepted so far (some may still sit in the open chunk)."""
-        return self._durable + self._chunk_msgs
+        return self._summary.messages + self._chunk_msgs
 
     @property
     def durable_count(self) -> int:
         """Messages inside complete chunks already handed to the OS."""
-        return self._durable
+        return self._summary.messages
+
+    @property
+    def chunk_count(self) -> int:
+        """Complete chunks already handed to the OS."""
+        return self._summary.chunk_count
 
     @property
     def bytes_written(self) -> int:
@@ -241,13 +155,13 @@ class McapRecorder:
         rb = RecordBuilder()
         sid = self._schemas.get(type_name)
         if sid is None:
-            sid = len(self._schema_records) + 1
+            sid = len(self._summary.schemas) + 1
             schema = Schema(id=sid, name=type_name, encoding=schemas.SCHEMA_ENCODING,
                             data=schemas.message_definition(type_name).encode('utf-8'))
             schema.write(rb)
             self._schemas[type_name] = sid
-            self._schema_records.append(schema)
-        cid = len(self._channel_records) + 1
+            self._summary.add_schema(schema)
+        cid = len(self._summary.channels) + 1
         profiles = [] if qos is None else (list(qos) if isinstance(qos, (list, tuple))
                                            else [qos])
         channel = Channel(id=cid, schema_id=sid, topic=topic,
@@ -256,9 +170,8 @@ class McapRecorder:
                                     'topic_type_hash': schemas.type_hash(type_name)})
         channel.write(rb)
         self._channels[topic] = cid
-        self._channel_records.append(channel)
+        self._summary.add_channel(channel)
         self._state[topic] = [cid, 0, array('Q')]
-        self._counts[cid] = 0
         return self._emit_or_fail(rb.end())
 
     def add_metadata(self, name: str, data: Dict[str, str]) -> None:
@@ -272,9 +185,8 @@ class McapRecorder:
             offset = self._good
             errors = self._emit_or_fail(raw)
             if errors is None:
-                self._metadata_indexes.append(
+                self._summary.add_metadata(
                     MetadataIndex(offset=offset, length=len(raw), name=name))
-                self._metadata_count += 1
         self._report(errors)
 
     # -- messages ---------------------------------------------------------------------------
@@ -409,107 +321,24 @@ class McapRecorder:
         if not self._chunk_msgs:
             return None
         index = {st[0]: st[2] for st in self._state.values() if st[2]}
-        c_min = min(min(arr[0::2]) for arr in index.values())
-        c_max = max(max(arr[0::2]) for arr in index.values())
-        data = self._buf
-        crc = zlib.crc32(data)
-        packed = self._compress(data) if self._compress else data
-        name = b'' if self.compression == 'none' else self.compression.encode()
-        body_len = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(packed)
-        head = _CHUNK_HEAD.pack(Opcode.CHUNK, body_len, c_min, c_max, len(data),
-                                crc)
         chunk_start = self._good
-        chunk = b''.join((head, struct.pack('<I', len(name)), name,
-                          struct.pack('<Q', len(packed)), packed))
-        index_start = chunk_start + len(chunk)
-        parts = []
-        offsets = {}
-        pos = index_start
-        for cid in sorted(index):
-            arr = index[cid]
-            raw = _INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 2 + 4 + 8 * len(arr), cid,
-                                   8 * len(arr)) + arr.tobytes()
-            offsets[cid] = pos
-            pos += len(raw)
-            parts.append(raw)
-        indexes = b''.join(parts)
-        errors = self._emit_or_fail(chunk + indexes)
+        chunk = encode_chunk(self._buf, index, self.compression, self._compress, chunk_start)
+        errors = self._emit_or_fail(chunk.data)
         if errors is not None:
             return errors
-        rb = RecordBuilder()
-        ChunkIndex(message_start_time=c_min, message_end_time=c_max,
-                   chunk_start_offset=chunk_start, chunk_length=len(chunk),
-                   message_index_offsets=offsets, message_index_length=len(indexes),
-                   compression=name.decode(), compressed_size=len(packed),
-                   uncompressed_size=len(data)).write(rb)
         try:
-            self._spool.write(rb.end())
+            self._summary.add_chunk(chunk.index,
+                                    {cid: len(arr) // 2 for cid, arr in index.items()},
+                                    self._chunk_msgs)
         except OSError as exc:             # the spool's disk is full: drop this chunk too
             self._good = chunk_start
             return self._fail(exc)
-        self._spool_good = self._spool.tell()
-        self._chunk_count += 1
-        for cid, arr in index.items():
-            self._counts[cid] += len(arr) // 2
-        self._durable += self._chunk_msgs
-        self._t_min = c_min if self._t_min is None else min(self._t_min, c_min)
-        self._t_max = max(self._t_max, c_max)
         self._new_chunk()
         return None
 
-    def _spooled_indexes(self) -> Iterator[bytes]:
-        """The serialised ChunkIndex records, in blocks (bounded memory)."""
-        self._spool.flush()
-        self._spool.seek(0)
-        left = self._spool_good
-        while left > 0:
-            block = self._spool.read(min(left, 1 << 20))
-            if not block:
-                raise OSError('chunk index spool ended early')
-            left -= len(block)
-            yield block
-        self._spool.seek(self._spool_good)
-
-    def _summary_parts(self, summary_start: int) -> Iterator[bytes]:
-        """Summary groups, summary offsets, footer and magic, as byte blocks in file order."""
-        offsets = []
-        pos = summary_start
-        crc = 0
-
-        def group(opcode: int, blocks: Any) -> Iterator[bytes]:
-            nonlocal pos, crc
-            start = pos
-            for block in blocks:
-                crc = zlib.crc32(block, crc)
-                pos += len(block)
-                yield block
-            if pos > start:
-                offsets.append(SummaryOffset(group_opcode=opcode, group_start=start,
-                                             group_length=pos - start))
-
-        yield from group(Opcode.SCHEMA, map(_record_bytes, self._schema_records))
-        yield from group(Opcode.CHANNEL, map(_record_bytes, self._channel_records))
-        yield from group(Opcode.STATISTICS, [_record_bytes(Statistics(
-            message_count=self._durable, schema_count=len(self._schema_records),
-            channel_count=len(self._channel_records), attachment_count=0,
-            metadata_count=self._metadata_count, chunk_count=self._chunk_count,
-            message_start_time=self._t_min or 0, message_end_time=self._t_max,
-            channel_message_counts={c: n for c, n in self._counts.items()}))])
-        yield from group(Opcode.CHUNK_INDEX, self._spooled_indexes())
-        yield from group(Opcode.METADATA_INDEX, map(_record_bytes, self._metadata_indexes))
-        offset_start = pos
-        tail = b''.join(_record_bytes(o) for o in offsets)
-        crc = zlib.crc32(tail, crc)
-        crc = zlib.crc32(struct.pack('<BQQQ', Opcode.FOOTER, 20, summary_start, offset_start),
-                         crc)
-        yield tail + _record_bytes(Footer(summary_start=summary_start,
-                                          summary_offset_start=offset_start,
-                                          summary_crc=crc)) + MAGIC
-
     def _write_summary(self) -> None:
-        data_end = _record_bytes(DataEnd(data_section_crc=0))
-        self._out.write(data_end)
-        for block in self._summary_parts(self._good + len(data_end)):
+        self._out.write(DATA_END)
+        for block in self._summary.parts(self._good + len(DATA_END)):
             self._out.write(block)
 
     def _finish(self) -> Optional[str]:
@@ -524,7 +353,7 @@ class McapRecorder:
     def _fail(self, exc: OSError) -> str:
         """Stop recording; cut the file back to its last complete chunk and try to finish it."""
         msg = (f'recording to {self.path} stopped: {exc.strerror or exc} '
-               f'(errno {exc.errno}); {self._durable} messages kept')
+               f'(errno {exc.errno}); {self._summary.messages} messages kept')
         self._error = msg
         self._dead = True
         self._new_chunk()
@@ -554,8 +383,8 @@ class McapRecorder:
             self._out.close()
         except OSError:
             pass
-        if self._spool is not None:
-            self._spool.close()
+        if self._summary is not None:
+            self._summary.close()
 
     def _report(self, errors: Optional[str]) -> None:
         if errors is not None and self._on_error is not None:
@@ -563,17 +392,3 @@ class McapRecorder:
                 self._on_error(errors)
             except Exception:  # noqa: B902 - a failing logger must not break the node
                 pass
-
-
-def _record_bytes(record: Any) -> bytes:
-    rb = RecordBuilder()
-    record.write(rb)
-    return rb.end()
-
-
-def _compressor(kind: str, zstd_level: int) -> Optional[Callable[[bytes], bytes]]:
-    if kind == 'zstd':
-        return zstandard.ZstdCompressor(level=zstd_level).compress
-    if kind == 'lz4':
-        return lz4.frame.compress
-    return None
