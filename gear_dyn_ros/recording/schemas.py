@@ -1,18 +1,18 @@
-"""Schema text, type hashes, type import and QoS YAML as rosbag2's MCAP storage writes them.
+"""Schema text, type lookup and QoS YAML as rosbag2's MCAP storage writes them.
 
 Why by hand: rosbag2 is not installable from PyPI, yet `ros2 bag info/play`, Foxglove and any
 MCAP reader must accept our files.  rosbag2 (Jazzy) builds a ``ros2msg`` schema as the root
 ``.msg`` text followed, depth first and in sorted order of first appearance, by every dependency
 as ``'=' * 80 + '\\nMSG: pkg/Type\\n' + text`` (rosbag2_cpp LocalMessageDefinitionSource); the
 channel metadata carries ``offered_qos_profiles`` (a YAML list of profiles with string policy
-names, rosbag2 metadata version >= 9) and ``topic_type_hash`` (``RIHS01_<sha256>``).
+names, rosbag2 metadata version >= 9) and ``topic_type_hash`` (``RIHS01_<sha256>``, from
+:mod:`.type_description`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 import functools
-import json
 import os
 import re
 from typing import Any, Dict, List, Mapping, Tuple
@@ -128,23 +128,6 @@ def split_definition(text: str) -> List[Tuple[str, str]]:
             raise SchemaError(f'malformed schema section header {head!r}')
         out.append((head[5:], body))
     return out
-
-
-@functools.lru_cache(maxsize=None)
-def type_hash(type_name: str) -> str:
-    """``RIHS01_...`` hash from the installed type description JSON ('' if not installed)."""
-    pkg, ns, name = split_type_name(type_name)
-    try:
-        path = os.path.join(_share_dir(pkg), ns, name + '.json')
-        with open(path, 'r', encoding='utf-8') as f:
-            desc = json.load(f)
-    except (SchemaError, OSError, ValueError):
-        return ''
-    full = f'{pkg}/{ns}/{name}'
-    for entry in desc.get('type_hashes', ()):
-        if entry.get('type_name') == full:
-            return str(entry.get('hash_string', ''))
-    return ''
 
 
 def normalize_type_name(name: str) -> str:

@@ -34,6 +34,7 @@ from .chunks import COMPRESSIONS, compressor, encode_chunk
 from .errors import RecorderError
 from .summary import DATA_END, MAGIC, Summary
 from .targets import FileTarget, resolve_record_path, StreamTarget
+from .type_description import type_hash
 from .. import contract
 
 LIBRARY = 'gear_dyn_ros recorder (MCAP, rosbag2 ros2 profile)'
@@ -167,7 +168,7 @@ class McapRecorder:
         channel = Channel(id=cid, schema_id=sid, topic=topic,
                           message_encoding=schemas.MESSAGE_ENCODING,
                           metadata={'offered_qos_profiles': schemas.qos_to_yaml(profiles),
-                                    'topic_type_hash': schemas.type_hash(type_name)})
+                                    'topic_type_hash': type_hash(type_name)})
         channel.write(rb)
         self._channels[topic] = cid
         self._summary.add_channel(channel)
