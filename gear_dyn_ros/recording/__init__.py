@@ -5,7 +5,13 @@
 * :class:`reader.RunReader` - numpy arrays and decoded messages from a recording.
 * :mod:`cdr` - decodes any ROS 2 message from its CDR bytes and the schema in the file.
 * :func:`recover.recover` - rewrite a truncated file into a complete, indexed one (streaming).
-* :mod:`schemas` - schema text, type hashes and QoS as plain data, as rosbag2 writes them.
+* :mod:`schemas` - schema text, type lookup and QoS as plain data, as rosbag2 writes them.
+* :mod:`type_description` - REP 2011 type descriptions and ``RIHS01_`` hashes from ``.msg``
+  text (for types, such as tf2_msgs/TFMessage, with no installed description).
+
+The reader's parts are :mod:`mcap_file` (the MCAP container), :mod:`fast_cdr` (fixed-layout
+decoding of older files) and :mod:`arrays` (the numpy views); the writer's are :mod:`chunks`,
+:mod:`summary` and :mod:`targets` (where the bytes go).
 
 Errors (:mod:`errors`) have one root, so a caller that only needs "this recording failed"
 catches :class:`~errors.RecordingError`; each subclass keeps the built-in base callers
