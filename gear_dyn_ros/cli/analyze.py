@@ -140,7 +140,7 @@ def _check(ap: argparse.ArgumentParser, args: argparse.Namespace) -> Optional[st
 def _reports(args: argparse.Namespace) -> Union[List[dict], str]:
     """The per-segment reports, or a one-line reason why there are none."""
     from ..analysis.run.analyze import analyze_direct, analyze_recording
-    from ..recording.reader import McapReadError
+    from ..recording.errors import RecordingError
     kw = dict(transient_periods=args.transient, lyapunov_periods=args.lyapunov_periods)
     if _nvh_only(args):
         return []
@@ -148,7 +148,7 @@ def _reports(args: argparse.Namespace) -> Union[List[dict], str]:
         return [analyze_direct(load_params(args), args.periods, args.sample_rate, **kw)]
     try:
         reports = analyze_recording(args.run, **kw)
-    except McapReadError as exc:
+    except RecordingError as exc:
         return str(exc)
     except (OSError, ValueError, TypeError, KeyError) as exc:
         return f'{args.run}: recording holds values the analysis cannot use: {exc}'

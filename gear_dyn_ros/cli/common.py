@@ -38,9 +38,6 @@ ROOTS: Tuple[Tuple[str, str], ...] = (
     ('gear_dyn_ros.model.errors', 'ParameterError'),
     ('gear_dyn_ros.scenario.format', 'ScenarioError'),
     ('gear_dyn_ros.recording.errors', 'RecordingError'),
-    ('gear_dyn_ros.recording.reader', 'McapReadError'),
-    ('gear_dyn_ros.recording.writer', 'RecorderError'),
-    ('gear_dyn_ros.recording.schemas', 'SchemaError'),
     ('gear_dyn_ros.analysis.errors', 'AnalysisError'),
     ('yaml', 'YAMLError'),
 )
