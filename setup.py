@@ -14,6 +14,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/foxglove', glob('foxglove/*.json')),
         ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.xml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -33,6 +34,11 @@ setup(
             'reproduce = gear_dyn_ros.cli.analysis:reproduce_main',
             'describe = gear_dyn_ros.cli.describe:main',
             'scenario = gear_dyn_ros.scenario.offline:main',
+        ],
+        # The fixtures of gear_dyn_ros.testing in every pytest run where the package is
+        # installed (docs/howto/test-your-stack.md).
+        'pytest11': [
+            'gear_dyn_ros.testing = gear_dyn_ros.testing',
         ],
     },
 )
