@@ -156,7 +156,9 @@ class Sim:
         self.namespace = normalise_namespace(namespace)
         self.fqn = self.namespace.rstrip('/') + '/' + self.name
         self._sole = sole
-        self._prefixes = {self.fqn, self.fqn.lstrip('/'), self.name}
+        self._ambiguous = False
+        # Status names 'NAME: timing' (and hardware_id) that are this node's.
+        self._prefixes = {self.fqn, self.fqn.lstrip('/')}
         self.streams: Dict[str, Stream] = {}
         for key in dict.fromkeys(tuple(topics) + ('diagnostics',)):
             topic, type_name, _ = contract.TOPICS[key]
@@ -214,6 +216,10 @@ class Sim:
         return self.child.log()
 
     def _check_alive(self) -> None:
+        if self._ambiguous:
+            raise SimError(f'{self.fqn}: the nodes of this test all report /diagnostics as '
+                           f"'{contract.NODE_NAME}: ...', so their reports cannot be told "
+                           'apart: start one node per test with this version of the node')
         code = self.child.poll()
         if code is not None:
             raise SimError(f'the node {self.fqn} exited with status {code}; its log ends:\n'
@@ -267,6 +273,9 @@ class Sim:
 
     # -- /diagnostics -------------------------------------------------------------------------
     def _mine(self, statuses: List[Any], suffix: str) -> Optional[Any]:
+        """This node's status ``'<name>: <suffix>'``.  A node that names its statuses
+        'gear_dyn: ...' whatever its own name is recognised only while it is the one node of
+        the test; beside others that is refused (:meth:`_check_alive`)."""
         fallback = None
         for status in statuses:
             prefix, sep, what = status.name.rpartition(': ')
@@ -274,8 +283,11 @@ class Sim:
                 continue
             if prefix in self._prefixes or status.hardware_id in self._prefixes:
                 return status
-            if prefix == contract.NODE_NAME and self._sole:
-                fallback = status
+            if prefix == contract.NODE_NAME:
+                if self._sole:
+                    fallback = status
+                else:
+                    self._ambiguous = True
         return fallback
 
     def _latest(self) -> Optional[Report]:
