@@ -12,7 +12,7 @@
   <maintainer email="gear-dyn-ros@example.com">gear_dyn_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- ROS 2 client library and interfaces -->
+  <!-- ROS 2 client library and interfaces (ROS packages of jazzy/distribution.yaml) -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -24,24 +24,34 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <!-- /tf_static (the sensors' frames) goes to DDS only where tf2_msgs is installed -->
+  <exec_depend>tf2_msgs</exec_depend>
+  <!-- launch/gear_dyn.launch.xml (ros2 launch) -->
+  <exec_depend>ros2launch</exec_depend>
+  <exec_depend>launch_xml</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
 
-  <!-- Python libraries (rosdep keys) -->
-  <!-- python3-numpy: standard rosdep key (Debian/Ubuntu python3-numpy) -->
+  <!-- Python libraries: only keys that exist in rosdep/python.yaml of ros/rosdistro
+       (checked against its master of 2026-08-22, 8468e88).  The libraries without a key
+       (mcap itself, zstandard, lz4, foxglove-sdk, dask, distributed) are the pip step of
+       README.md "On a machine with ROS 2 Jazzy installed": requirements-ros.txt. -->
   <exec_depend>python3-numpy</exec_depend>
-  <!-- python3-numba: Debian/Ubuntu ship python3-numba; the rosdep key may not be
-       in the rosdistro database yet. Otherwise: pip install numba -->
+  <!-- python3-numba: debian and ubuntu entries only -->
   <exec_depend>python3-numba</exec_depend>
-  <!-- python3-yaml: standard rosdep key (PyYAML) -->
   <exec_depend>python3-yaml</exec_depend>
-  <!-- python3-matplotlib: standard rosdep key -->
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- mcap has no distro package; rosdep "-pip" keys install from PyPI
-       (pip install mcap). The key may not exist in rosdistro yet. -->
-  <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- mcap-ros2-support: a pip key (no distribution package); it pulls in the mcap
+       library, which has no key of its own (requirements-ros.txt pins its version) -->
+  <exec_depend>mcap-ros2-support</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-xdist</test_depend>
   <test_depend>python3-scipy</test_depend>
+  <test_depend>python3-psutil</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-websockets</test_depend>
+  <test_depend>python3-rosbags-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
