@@ -27,7 +27,18 @@ class _Stopper:
 
 
 class TestDomain:
-    """A claimed ROS domain for one test, and the test process's session in it."""
+    """A claimed ROS domain for one test, and the test process's session in it.
+
+    The fixtures make one per test.  For a node shared by a module's tests, use it as a
+    context manager in a fixture of that scope::
+
+        @pytest.fixture(scope='module')
+        def sim(tmp_path_factory):
+            with TestDomain(tmp_path_factory.mktemp('gear_dyn')) as domain:
+                yield domain.sim(topics=['daq'])
+
+    ``domain``: an id the caller already holds (nothing is claimed or released).
+    """
 
     __test__ = False            # not a test class, whatever pytest's name rules say
 
@@ -35,9 +46,17 @@ class TestDomain:
         from .domain import DomainClaim
         self.claim = DomainClaim.claim() if domain is None else DomainClaim.given(domain)
         self.id = self.claim.id
-        self.workdir = workdir
+        self.workdir = Path(workdir)
         self._session = None
         self._closers: List[Any] = []
+        self.sim = SimFactory(self)
+        self.replay = ReplayFactory(self)
+
+    def __enter__(self) -> 'TestDomain':
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
 
     @property
     def session(self):
@@ -172,10 +191,10 @@ def gear_dyn_domain(tmp_path):
 def gear_dyn_sim(gear_dyn_domain):
     """Factory: ``sim = gear_dyn_sim({'omega_h': 1.2}, scenario='crack_growth.yaml',
     topics=['daq'])``; every node it started is stopped after the test."""
-    return SimFactory(gear_dyn_domain)
+    return gear_dyn_domain.sim
 
 
 @pytest.fixture
 def gear_dyn_replay(gear_dyn_domain):
     """Factory: ``run = gear_dyn_replay('run.mcap', rate=0, topics=['/gear_dyn/daq'])``."""
-    return ReplayFactory(gear_dyn_domain)
+    return gear_dyn_domain.replay
