@@ -2,7 +2,7 @@
 
 Three layers, because each covers a way of ending that the others miss:
 
-* every child leads a process group of its own (``start_new_session``), and :meth:`Child.stop`
+* every child leads a process group of its own (``setpgid``), and :meth:`Child.stop`
   signals the whole group: SIGINT (the node's ordered shutdown), then SIGTERM, then SIGKILL;
 * the kernel sends the child SIGTERM when the thread that started it dies
   (``prctl(PR_SET_PDEATHSIG)``), also when the test process is killed with SIGKILL and no
@@ -53,8 +53,16 @@ _PRCTL = _libc_prctl() if sys.platform.startswith('linux') else None
 
 
 def _die_with_parent(parent: int):
-    """preexec_fn: SIGTERM when the starting thread dies; exit at once if it already has."""
+    """preexec_fn: a process group of its own; SIGTERM when the starting thread dies; exit at
+    once if it already has.
+
+    A group, not a session (``setsid``): with the kernel's autogroup scheduling a new session
+    is a new CPU share, so the node would compete with the test on other terms than an
+    ordinary child does (a scripted scenario test ran 40 % faster and its start-up race came
+    out differently).
+    """
     def setup() -> None:
+        os.setpgid(0, 0)
         if _PRCTL is not None:
             _PRCTL(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
         if os.getppid() != parent:
@@ -143,7 +151,7 @@ class Child:
         try:
             self.proc = subprocess.Popen(
                 self.cmd, env=dict(env), cwd=cwd, stdin=subprocess.DEVNULL, stdout=self._log,
-                stderr=subprocess.STDOUT, start_new_session=True, close_fds=True,
+                stderr=subprocess.STDOUT, close_fds=True,
                 preexec_fn=_die_with_parent(os.getpid()))
         except OSError:
             self._log.close()
