@@ -12,7 +12,6 @@ here waits on a wall-clock duration: the wall-time limits only turn a hang into 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 import math
 from pathlib import Path
 import signal
@@ -32,6 +31,7 @@ from ..ros.settings import FoxgloveParameters, NodeSettings, RecordingSettings
 from .columns import check_spacing, Columns, decode, median_period
 from .domain import DomainClaim
 from .processes import Child, find_executable
+from .reports import GroundTruth, level_of, Report, report  # noqa: F401 (re-exported)
 from .session import RosSession, Stream
 
 SETTINGS = (GearParams, NodeSettings, RecordingSettings, FoxgloveParameters)
@@ -57,62 +57,6 @@ class SimError(RuntimeError):
 
 class ParameterRefused(SimError):
     """The node refused a parameter change (the node's reason is the message)."""
-
-
-@dataclass(frozen=True)
-class GroundTruth:
-    """The node's ``ground truth`` status at simulation time ``time`` [s]: the faults in
-    force, the scenario and its active steps (ros/node/scenario_driver.py)."""
-
-    time: float
-    active_faults: str
-    faults: Dict[str, float]
-    scenario: str
-    scenario_time: Optional[float]
-    steps: Dict[str, str]
-    level: int
-    message: str
-    values: Dict[str, str] = field(repr=False)
-
-    @property
-    def faulty(self) -> bool:
-        return self.active_faults != 'none'
-
-
-@dataclass(frozen=True)
-class Report:
-    """One /diagnostics message of the node, reduced to what the handle uses."""
-
-    stamp_ns: int
-    timing_level: int
-    timing: str
-    totals: Dict[str, str]
-    truth: Optional[GroundTruth]
-
-
-def _float_or_none(text: Optional[str]) -> Optional[float]:
-    try:
-        return float(text) if text is not None else None
-    except ValueError:
-        return None
-
-
-def level_of(status: Any) -> int:
-    """DiagnosticStatus.level as an int (rclpy gives the byte field as bytes)."""
-    level = status.level
-    return level[0] if isinstance(level, (bytes, bytearray)) else int(level)
-
-
-def _truth(stamp_ns: int, status: Any) -> GroundTruth:
-    values = {kv.key: kv.value for kv in status.values}
-    faults = {k[len('fault_'):]: float(v) for k, v in values.items()
-              if k.startswith('fault_') and _float_or_none(v) is not None}
-    return GroundTruth(
-        time=stamp_ns * 1e-9, active_faults=values.get('active_faults', 'none'), faults=faults,
-        scenario=values.get('scenario', ''),
-        scenario_time=_float_or_none(values.get('scenario_time_s')),
-        steps={k[len('step_'):]: v for k, v in values.items() if k.startswith('step_')},
-        level=level_of(status), message=status.message, values=values)
 
 
 def normalise_namespace(namespace: str) -> str:
@@ -297,12 +241,7 @@ class Sim:
             timing = self._mine(msg.status, 'timing')
             if timing is None:
                 continue
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            truth = self._mine(msg.status, 'ground truth')
-            self.reports.append(Report(
-                stamp_ns=stamp, timing_level=level_of(timing),
-                timing=timing.message, totals={kv.key: kv.value for kv in timing.values},
-                truth=_truth(stamp, truth) if truth is not None else None))
+            self.reports.append(report(msg, timing, self._mine(msg.status, 'ground truth')))
         return self.reports[-1] if self.reports else None
 
     def ground_truth(self, fresh: bool = False) -> GroundTruth:
