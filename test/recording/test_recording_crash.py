@@ -21,6 +21,7 @@ from recording_fake_source import make_messages
 from gear_dyn_ros import contract
 from gear_dyn_ros.recording.reader import McapReadError, RunReader
 from gear_dyn_ros.recording.recover import main as recover_main, recover
+from gear_dyn_ros.testing.processes import find_executable
 from gear_dyn_ros.ros.typed_reading import message_class as import_type
 
 HERE = Path(__file__).resolve().parent
@@ -162,11 +163,10 @@ def test_recover_reports_damaged_input(tmp_path):
 
 def _spawn_sim(tmp_path, flush):
     out = tmp_path / 'sim.mcap'
-    cmd = [sys.executable, '-m', 'gear_dyn_ros.ros.node.sim_node', '--ros-args',
-           '-p', f'record_path:={out}', '-p', 'real_time_factor:=0.0',
-           '-p', 'sample_rate:=16384.0', '-p', 'daq_rate:=16384.0',
-           '-p', 'live_rate:=256.0',
-           '-p', f'record_flush_interval:={flush}']
+    cmd = find_executable('sim') + [
+        '--ros-args', '-p', f'record_path:={out}', '-p', 'real_time_factor:=0.0',
+        '-p', 'sample_rate:=16384.0', '-p', 'daq_rate:=16384.0', '-p', 'live_rate:=256.0',
+        '-p', f'record_flush_interval:={flush}']
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     return proc, out
 

@@ -17,6 +17,7 @@ from typing import Any, Callable, Dict, List, Optional
 from gear_dyn_ros import contract
 from gear_dyn_ros.model import GearParams, PARAM_NAMES
 from gear_dyn_ros.ros.node.sim_node import message_class
+from gear_dyn_ros.testing.processes import Child, find_executable
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import GetParameters, SetParameters
@@ -34,18 +35,21 @@ START_TIMEOUT = 180.0
 
 
 class SimProcess:
-    """The node as a child process, output to a log file the tests can read."""
+    """The node as a child process, output to a log file the tests can read.
+
+    Started through gear_dyn_ros.testing (the installed executable as its lookup finds it, a
+    process group of its own, SIGTERM when this process dies, stopped at exit), in this
+    session's domain.
+    """
 
     def __init__(self, args: List[str], log_path: Path) -> None:
         self.log_path = log_path
-        self._log = open(log_path, 'wb')
-        self.proc = subprocess.Popen([str(SIM_EXE), '--ros-args'] + args,
-                                     stdout=self._log, stderr=subprocess.STDOUT)
+        self._child = Child(find_executable('sim') + ['--ros-args'] + args, os.environ,
+                            log_path)
+        self.proc = self._child.proc
 
     def log(self) -> str:
-        if not self._log.closed:
-            self._log.flush()
-        return self.log_path.read_text(errors='replace')
+        return self._child.log()
 
     def stop(self, sig: int = signal.SIGINT, timeout: float = 30.0) -> Optional[int]:
         """Send ``sig``; return the exit code (None if it had to be killed)."""
@@ -54,11 +58,9 @@ class SimProcess:
             try:
                 self.proc.wait(timeout)
             except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-                self._log.close()
+                self._child.stop(signal.SIGKILL)
                 return None
-        self._log.close()
+        self._child.stop()              # the rest of its process group, the log file
         return self.proc.returncode
 
 

@@ -7,7 +7,6 @@ compared with a direct ``Simulator`` run of the same parameters.
 
 import json
 import subprocess
-import time
 
 import numpy as np
 import pytest
@@ -15,7 +14,8 @@ import pytest
 from gear_dyn_ros.analysis.run.analyze import analyze_direct, simulate_arrays
 from gear_dyn_ros.analysis.run.compact import band_spectrum, compact_segments
 from gear_dyn_ros.recording.reader import RunReader
-from sim_harness import fast_node, PREFIX, SimProcess, spin_to, START_TIMEOUT
+from gear_dyn_ros.testing import TestDomain
+from sim_harness import fast_node, PREFIX, spin_to, START_TIMEOUT
 
 STOP = 0.5                                      # simulated s
 ANALYZE_EXE = PREFIX / 'lib' / 'gear_dyn_ros' / 'analyze'
@@ -28,15 +28,12 @@ def compact(tmp_path_factory):
     """(file, analysis report) of a compact recording made by the installed node."""
     folder = tmp_path_factory.mktemp('compact')
     path = folder / 'run.mcap'
-    proc = SimProcess(['-p', 'real_time_factor:=0.0', '-p', f'stop_time:={STOP}',
-                       '-p', 'status_period:=0.0', '-p', 'record_topics:=compact',
-                       '-p', f'record_path:={path}'], folder / 'sim.log')
-    deadline = time.monotonic() + START_TIMEOUT
-    while 'holding at stop_time' not in proc.log():
-        assert proc.proc.poll() is None, proc.log()[-3000:]
-        assert time.monotonic() < deadline, 'node did not reach stop_time'
-        time.sleep(0.2)
-    assert proc.stop() == 0, proc.log()[-3000:]
+    with TestDomain(folder / 'gear_dyn') as domain:
+        proc = domain.sim({'real_time_factor': 0.0, 'status_period': 0.0,
+                           'record_topics': 'compact', 'record_path': str(path)},
+                          start_timeout=START_TIMEOUT)
+        proc.advance_to(STOP)                   # holds at STOP, everything up to it written
+        assert proc.stop() == 0, proc.log()[-3000:]
     out = folder / 'analysis'
     res = subprocess.run([str(ANALYZE_EXE), str(path), '--out', str(out)],
                          capture_output=True, text=True, timeout=600)

@@ -348,17 +348,10 @@ def test_analyze_tracks_orders_on_the_recorded_shaft_angles(session, tmp_path):
     assert nvh['run_up'] is not None and (tmp_path / nvh['run_up']['campbell_png']).exists()
 
 
-def test_a_shipped_scenario_runs_by_name(tmp_path):
-    import time
-    proc = SimProcess(['-p', 'scenario:=run_up.yaml', '-p', 'paused:=true'], tmp_path / 'l.log')
-    try:
-        end = time.monotonic() + 300
-        while 'streaming at' not in proc.log() and time.monotonic() < end:
-            assert proc.proc.poll() is None, proc.log()
-            time.sleep(0.2)
-        log = proc.log()
-    finally:
-        code = proc.stop(signal.SIGINT)
+def test_a_shipped_scenario_runs_by_name(gear_dyn_sim):
+    sim = gear_dyn_sim({'paused': True}, scenario='run_up.yaml')     # returns once it is up
+    log = sim.log()
+    code = sim.stop(signal.SIGINT)
     assert 'share/gear_dyn_ros/config/scenarios/run_up.yaml (run_up, 4.4 s) scripts omega_h' \
         in log, log
     assert 'omega_h 0.2,' in log and code == 0      # started at the scenario's initial value
