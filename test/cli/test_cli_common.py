@@ -12,6 +12,7 @@ from gear_dyn_ros.cli.common import (error_roots, exits_2, float_in, int_in, loa
                                      Parser)
 from gear_dyn_ros.model.errors import ParameterError
 from gear_dyn_ros.model.params import GearParams
+from gear_dyn_ros.recording.errors import RecordingError
 from gear_dyn_ros.recording.reader import McapReadError
 from gear_dyn_ros.scenario.format import ScenarioError
 
@@ -60,7 +61,8 @@ def test_the_roots_subclass_what_callers_caught_before():
     assert issubclass(SchedulerUnreachable, ConnectionError)
     with pytest.raises(ParameterError):
         GearParams(omega_h=50.0).validate()
-    assert ParameterError in error_roots() and McapReadError in error_roots()
+    assert ParameterError in error_roots() and RecordingError in error_roots()
+    assert issubclass(McapReadError, RecordingError)
 
 
 def test_a_bug_keeps_its_traceback():
