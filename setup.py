@@ -24,7 +24,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'sim = gear_dyn_ros.ros.node.sim_node:main',
+            'sim = gear_dyn_ros.cli.sim:main',
             'replay = gear_dyn_ros.ros.replay:main',
             'recover = gear_dyn_ros.recording.recover:main',
             'analyze = gear_dyn_ros.cli.analysis:analyze_main',

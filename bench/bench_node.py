@@ -108,17 +108,18 @@ class _NullSink:
 def bench_inprocess(seconds: float) -> Dict[str, float]:
     """SimNode's chunk work (advance + encode + publish) with no subscriber, and with a sink."""
     import rclpy
-    from gear_dyn_ros.ros.node.sim_node import SimNode, with_default_params_file
+    from gear_dyn_ros.cli.sim import with_default_params_file
+    from gear_dyn_ros.ros.node.sim_node import SimNode
     rclpy.init(args=with_default_params_file(['bench', '--ros-args', '-p', 'paused:=true',
                                               '--log-level', 'warn']))
     node = SimNode()
-    out = {'fine_rate': node._cfg.fine_rate}      # noqa: SLF001 - what the baseline compares
+    out = {'fine_rate': node.settings.fine_rate}      # what the baseline compares
     for name in ('no_subscriber', 'one_sink'):
         if name == 'one_sink':
             node.add_sink(_NullSink())
         c0 = time.process_time()
         for _ in range(int(seconds / 0.01)):
-            node._advance(0.01)     # noqa: SLF001 - the node's chunk step, without pacing
+            node.pacing.advance(0.01)     # the node's chunk step, without pacing
         out[name] = (time.process_time() - c0) / seconds
     node.destroy_node()
     rclpy.shutdown()

@@ -28,7 +28,9 @@ from rclpy.parameter import Parameter
 from gear_dyn_ros.recording.reader import RunReader
 from gear_dyn_ros.recording.writer import McapRecorder
 from gear_dyn_ros.ros.encoders import cloud
-from gear_dyn_ros.ros.node.sim_node import daq_config, SimNode, with_default_params_file
+from gear_dyn_ros.cli.sim import with_default_params_file
+from gear_dyn_ros.ros.node.publishing import daq_config
+from gear_dyn_ros.ros.node.sim_node import SimNode
 from gear_dyn_ros.ros.settings import NodeSettings
 from machine import cpu_model
 

@@ -36,7 +36,8 @@ from sensor_msgs.msg import PointCloud2
 from gear_dyn_ros.recording import cdr, cloud_decode, schemas
 from gear_dyn_ros.recording import reader as rreader
 from gear_dyn_ros.recording.writer import COMPRESSIONS, McapRecorder
-from gear_dyn_ros.ros.node.sim_node import SimNode, with_default_params_file
+from gear_dyn_ros.cli.sim import with_default_params_file
+from gear_dyn_ros.ros.node.sim_node import SimNode
 from machine import cpu_model
 from ros_env import ros_on_loopback
 

@@ -131,7 +131,7 @@ class Counter:
 def run_case(name: str, seconds: float, extra: List[str], subscriber: bool,
              stuck: int = 0) -> dict:
     stop = seconds + 1.0
-    cmd = [sys.executable, '-m', 'gear_dyn_ros.ros.node.sim_node', '--ros-args',
+    cmd = [sys.executable, '-m', 'gear_dyn_ros.cli.sim', '--ros-args',
            '-p', f'stop_time:={stop}', '-p', 'status_period:=0.0', '-p', 'paused:=true',
            *extra,
            '--log-level', 'warn']

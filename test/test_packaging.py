@@ -15,7 +15,7 @@ PKG = 'gear_dyn_ros'
 PREFIX = Path(os.environ.get('GEAR_DYN_ROS_PREFIX', ROOT / 'install' / PKG)).resolve()
 
 EXECUTABLES = {
-    'sim': 'gear_dyn_ros.ros.node.sim_node:main',
+    'sim': 'gear_dyn_ros.cli.sim:main',
     'replay': 'gear_dyn_ros.ros.replay:main',
     'recover': 'gear_dyn_ros.recording.recover:main',
     'analyze': 'gear_dyn_ros.cli.analysis:analyze_main',

@@ -8,9 +8,9 @@ is absolute in simulation time.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 import math
-from typing import Optional
+from typing import Optional, Sequence, TypeVar
 
 import numpy as np
 
@@ -25,6 +25,8 @@ from ..contract.events import CHANNEL_NAMES, KIND_NAMES  # noqa: F401 (re-export
 
 COORD_NAMES = ('X1', 'Y1', 'Z1', 'X2', 'Y2', 'Z2', 'D')
 DEFAULT_LIMIT = 1.0e3     # |state| bound in b_c units (1 cm at b_c = 10 um): beyond = diverged
+
+_Rows = TypeVar('_Rows')      # Samples or Events
 
 
 def _dead_zone(x: np.ndarray, b: float) -> np.ndarray:
@@ -85,6 +87,11 @@ class Samples:
         return self.raw[:, R_STATE + VEL:R_STATE + VEL + N_COORD]
 
     @classmethod
+    def concat(cls, parts: Sequence['Samples']) -> 'Samples':
+        """Consecutive sample runs as one, field by field (see :func:`concat_fields`)."""
+        return concat_fields(parts)
+
+    @classmethod
     def from_rows(cls, raw: np.ndarray, params: GearParams, d: Derived) -> 'Samples':
         b_c, w = d.b_c, d.omega_n
         q = raw[:, R_STATE:R_STATE + N_COORD]
@@ -120,6 +127,11 @@ class Events:
         return self.t.shape[0]
 
     @classmethod
+    def concat(cls, parts: Sequence['Events']) -> 'Events':
+        """Event lists one after the other, field by field (see :func:`concat_fields`)."""
+        return concat_fields(parts)
+
+    @classmethod
     def from_rows(cls, raw: np.ndarray, d: Derived) -> 'Events':
         return cls(t=raw[:, E_TAU] / d.omega_n, kind=raw[:, E_KIND].astype(np.int64),
                    channel=raw[:, E_CHANNEL].astype(np.int64),
@@ -141,6 +153,28 @@ class Chunk:
     t_end: float
     steps: int
     diverged: bool
+
+    @classmethod
+    def concat(cls, parts: Sequence['Chunk']) -> 'Chunk':
+        """Consecutive chunks (pieces of one run cut by resets or scenario boundaries) as one:
+        the rows joined, the span from the first start to the last end.  One chunk comes back
+        as it is, so the common case copies nothing."""
+        if len(parts) == 1:
+            return parts[0]
+        return cls(samples=Samples.concat([c.samples for c in parts]),
+                   poincare=Samples.concat([c.poincare for c in parts]),
+                   events=Events.concat([c.events for c in parts]),
+                   t_start=parts[0].t_start, t_end=parts[-1].t_end,
+                   steps=sum(c.steps for c in parts), diverged=any(c.diverged for c in parts))
+
+
+def concat_fields(parts: Sequence[_Rows]) -> _Rows:
+    """Samples or Events joined field by field; a single part is returned as it is."""
+    first = parts[0]
+    if len(parts) == 1:
+        return first
+    return type(first)(**{f.name: np.concatenate([getattr(x, f.name) for x in parts])
+                          for f in fields(first)})
 
 
 class Simulator:

@@ -162,7 +162,7 @@ def test_recover_reports_damaged_input(tmp_path):
 
 def _spawn_sim(tmp_path, flush):
     out = tmp_path / 'sim.mcap'
-    cmd = [sys.executable, '-m', 'gear_dyn_ros.ros.node.sim_node', '--ros-args',
+    cmd = [sys.executable, '-m', 'gear_dyn_ros.cli.sim', '--ros-args',
            '-p', f'record_path:={out}', '-p', 'real_time_factor:=0.0',
            '-p', 'sample_rate:=16384.0', '-p', 'daq_rate:=16384.0',
            '-p', 'live_rate:=256.0',

@@ -48,15 +48,15 @@ def test_divergence_right_after_a_piece_boundary_resets_and_goes_on(ros):
         while sim.t < stop:
             rclpy.spin_once(node, timeout_sec=0.01)
         assert math.isclose(sim.t, good * step, rel_tol=1e-12), (sim.t, good * step)
-        assert node._totals['divergences'] == 0
+        assert node.pacing.totals['divergences'] == 0
         # Go on: the very first step of the next piece diverges.
         node.set_parameters([Parameter('stop_time', value=sim.t + 20 * step)])
         for _ in range(200):
             rclpy.spin_once(node, timeout_sec=0.01)
             if sim.t > good * step:
                 break
-        assert node._totals['divergences'] >= 1
-        assert not node._stalled, 'a divergence after progress is reset, not a stall'
+        assert node.pacing.totals['divergences'] >= 1
+        assert not node.pacing.stalled, 'a divergence after progress is reset, not a stall'
         assert sim.t > good * step, 'the node resets to rest and integrates on'
     finally:
         node.destroy_node()

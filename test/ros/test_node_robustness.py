@@ -18,7 +18,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 from gear_dyn_ros import contract
 from gear_dyn_ros.model import GearParams, spec
-from gear_dyn_ros.ros.node import sim_node
+from gear_dyn_ros.ros.node import pacing, sim_node
 from gear_dyn_ros.ros.settings import FoxgloveParameters, NodeSettings, RecordingSettings
 from hypothesis import given, HealthCheck, settings, strategies as st
 import pytest
@@ -289,12 +289,12 @@ def test_random_sets_are_validated_once_and_cost_is_bounded(inprocess, data):
         assert node.simulator.params == before_gear
         assert node.parameter_snapshot() == before       # a rejected set changes nothing
         return
-    length = node._chunk_length()
+    length = node.pacing.chunk_length()
     if length is None:                                   # holding at stop_time
         return
     steps = length * node.simulator.params.omega_h * node.simulator.derived.omega_n \
         * node.simulator.params.steps_per_period / (2.0 * math.pi)
-    assert steps <= sim_node.MAX_STEPS_PER_PIECE * (1 + 1e-9) + 1
+    assert steps <= pacing.MAX_STEPS_PER_PIECE * (1 + 1e-9) + 1
     chunk = node.simulator.advance(length)                 # one piece: bounded, finite
     assert chunk.diverged or all(math.isfinite(v) for v in chunk.samples.delta.tolist())
     if chunk.diverged:

@@ -12,7 +12,7 @@ import time
 from gear_dyn_ros import contract
 from gear_dyn_ros.model import CHANNEL_NAMES, KIND_NAMES, Simulator
 from gear_dyn_ros.recording import cloud_decode
-from gear_dyn_ros.ros.node import sim_node
+from gear_dyn_ros.ros.node import pacing
 from gear_dyn_ros.ros.node.sim_node import message_class, SimNode
 import numpy as np
 import pytest
@@ -141,7 +141,7 @@ def test_clock_rate_across_a_live_change(driven):
 def test_chunk_duration_sets_the_block_length(driven, monkeypatch):
     # The node also cuts a piece by its measured wall time per step (PIECE_WALL_S): on a
     # loaded machine a block came out 8.09 ms long.  Here only chunk_duration may cut.
-    monkeypatch.setattr(sim_node, 'PIECE_WALL_S', 1e9)
+    monkeypatch.setattr(pacing, 'PIECE_WALL_S', 1e9)
     d = driven(chunk_duration=0.01)
     d.run_to(0.03)
     n = d.sink.count('samples')

@@ -441,7 +441,7 @@ def test_a_scripted_crack_is_applied_and_reported_as_ground_truth(tmp_path):
     node = fast_node(scenario=str(path), stop_time=0.08)
     try:
         spin_to(node, 0.08)
-        level, message, values = node._scenario.status()
+        level, message, values = node.scenario.status()
         severity = node.get_parameter('pinion_fault_severity').value
     finally:
         node.destroy_node()

@@ -74,7 +74,7 @@ def from_direct(samples: Any, omega_h: np.ndarray, omega_n: float,
 def simulate(params: GearParams, duration: float, sample_rate: float = 51200.0,
              scenario: Any = None) -> NvhInput:
     """A direct run from rest: constant ``params``, or a scenario (``scenario_run``)."""
-    from ...model import Simulator
+    from ...model import Samples, Simulator
     if scenario is not None:
         from ...scenario.offline import iter_scenario
         sim = Simulator(scenario.start_params(), sample_rate=sample_rate)
@@ -88,17 +88,8 @@ def simulate(params: GearParams, duration: float, sample_rate: float = 51200.0,
         chunks = [sim.advance(duration)]
         held = [np.full(len(chunks[0].samples), params.omega_h)]
         source = 'simulator'
-    samples = _cat_samples([c.samples for c in chunks])
+    samples = Samples.concat([c.samples for c in chunks])
     return from_direct(samples, np.concatenate(held), sim.derived.omega_n, source)
-
-
-def _cat_samples(parts: List[Any]) -> Any:
-    from dataclasses import fields
-    first = parts[0]
-    if len(parts) == 1:
-        return first
-    return type(first)(**{f.name: np.concatenate([getattr(p, f.name) for p in parts])
-                          for f in fields(first)})
 
 
 def _joint_states(run: Any, topic: str) -> Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]]:

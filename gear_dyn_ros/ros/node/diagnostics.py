@@ -8,13 +8,25 @@ rates, excitation and load, numerical health).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Dict, List
+import time
+from typing import Any, Callable, Dict, List, Sequence, Tuple, TYPE_CHECKING
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
+from rclpy.serialization import serialize_message
+from rclpy.time import Time
 
+from ... import contract
 from ...dynamics.classify import impact_regime, REGIMES  # noqa: F401 (REGIMES re-exported)
-from ...model import Chunk, KIND_NAMES
+from ...model import Chunk, KIND_NAMES, pinion_torque
+from ..encoders import messages
+
+if TYPE_CHECKING:       # the parts it reads (pacing imports this module for its Window)
+    from ...model import Simulator
+    from ..settings import NodeSettings
+    from .emission import Emission
+    from .pacing import Pacer
+    from .publishing import ChunkPublisher
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -45,6 +57,7 @@ class Window:
     lag_resets: int = 0         # times the pacing gave up catching up
     max_abs_delta: float = 0.0
     finite: bool = True
+    started: float = field(default_factory=time.monotonic)     # wall clock [s] at the start
 
     def add(self, chunk: Chunk) -> None:
         self.sim_seconds += chunk.t_end - chunk.t_start
@@ -144,3 +157,65 @@ def extra_status(name: str, hardware_id: str, level: int, message: str,
     return DiagnosticStatus(name=f'{hardware_id}: {name}', hardware_id=hardware_id,
                             level=(OK, WARN, ERROR)[min(max(int(level), 0), 2)],
                             message=message, values=[_kv(k, v) for k, v in values.items()])
+
+
+# The timing totals in the order /diagnostics lists them (publishing's, then pacing's).
+TOTALS = ('samples_published', 'blocks_published', 'events_published', 'poincare_published',
+          'daq_samples_published', 'live_samples_published', 'divergences', 'lag_resets',
+          'daq_restarts')
+
+
+class Reporter:
+    """Builds the node's /diagnostics message once per wall second from the parts' counts.
+
+    Reads what the other parts publish about themselves (their ``totals``, the pacing's run
+    state and window); ``extras`` are (name, ``status()``) pairs of the parts that report a
+    status of their own (recording, Foxglove, the scenario's ground truth).
+    """
+
+    def __init__(self, node: Any, steady_clock: Any, emission: 'Emission', sim: 'Simulator',
+                 settings: Callable[[], 'NodeSettings'], publishing: 'ChunkPublisher',
+                 pacing: 'Pacer', extras: Sequence[Tuple[str, Callable[[], tuple]]]) -> None:
+        self._out = emission
+        self._sim = sim
+        self._settings = settings
+        self._publishing = publishing
+        self._pacing = pacing
+        self._extras = tuple(extras)
+        self.regime = ''                # of the last reported window
+        self._timer = node.create_timer(1.0, self.publish, clock=steady_clock)
+
+    def publish(self) -> None:
+        now = time.monotonic()
+        window = self._pacing.next_window(now)
+        cfg, gear, d = self._settings(), self._sim.params, self._sim.derived
+        info = {
+            'sim_time_s': self._sim.t,
+            'omega_h': gear.omega_h,
+            'mesh_frequency_hz': d.mesh_frequency_hz,
+            'f_m': gear.f_m,
+            'static_mesh_load_n': gear.f_m * d.force_unit_mesh,
+            'pinion_torque_nm': pinion_torque(gear),
+            'lambda_e': gear.lambda_e,
+            'epsilon': gear.epsilon,
+            'zeta': gear.zeta,
+            'divergence_limit_b_c': cfg.divergence_limit,
+        }
+        counts = {**self._publishing.totals, **self._pacing.totals}
+        totals: Dict[str, Any] = {key: counts[key] for key in TOTALS}
+        totals.update({f'messages_{key}': n for key, n in self._out.message_totals.items()})
+        totals.update({f'{name}_total': n for name, n in self._publishing.kind_totals.items()})
+        totals['sample_rate_hz'] = cfg.sample_rate
+        totals['live_rate_hz'] = cfg.live_rate
+        totals['daq_rate_hz'] = cfg.daq_rate
+        totals['fine_rate_hz'] = cfg.fine_rate
+        stamp_ns = int(messages.to_ns(np.array([self._sim.t]))[0])
+        msg = build(Time(nanoseconds=stamp_ns).to_msg(), window, now - window.started,
+                    cfg.real_time_factor, cfg.paused, self._pacing.holding, totals, info, d.b_c,
+                    contract.NODE_NAME, stalled=self._pacing.stalled)
+        # Recording (disk full, unwritable path), Foxglove (port in use, bad host): ERROR here
+        # and in the log; the ground truth: active faults and the scenario step (docs/nvh.md).
+        for name, status in self._extras:
+            msg.status.append(extra_status(name, contract.NODE_NAME, *status()))
+        self._out.emit('diagnostics', serialize_message(msg), stamp_ns)
+        self.regime = regime(window.mesh_kinds)

@@ -56,10 +56,7 @@ def tacho_events(pulses: Tacho) -> Events:
 def _with_events(chunk: Chunk, extra: Events) -> Chunk:
     if not len(extra):
         return chunk
-    ev = chunk.events
-    merged = Events(**{name: np.concatenate([getattr(ev, name), getattr(extra, name)])
-                       for name in ('t', 'kind', 'channel', 'velocity', 'position')})
-    return replace(chunk, events=merged)
+    return replace(chunk, events=Events.concat([chunk.events, extra]))
 
 
 def kernel_phi_total(sim: Simulator) -> Optional[float]:

@@ -1,9 +1,10 @@
 """The one-line console status the node logs every few seconds of wall time (at INFO, so
 ``--ros-args --log-level warn`` silences it).
 
-Pure formatting, no rclpy: the node fills a :class:`Status` from its own totals and calls
-:func:`format_status`.  Event rates are per simulated second (the physics, independent of the
-achieved real-time factor); the real-time factor is simulated seconds per wall second.
+No rclpy here: :func:`format_status` is pure formatting of a :class:`Status`, and
+:class:`StatusReporter` fills one from the parts' counts, taking the node only for its timer and
+logger.  Event rates are per simulated second (the physics, independent of the achieved
+real-time factor); the real-time factor is simulated seconds per wall second.
 """
 
 from __future__ import annotations
@@ -11,7 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import math
 import os
-from typing import Mapping, Optional
+import time
+from typing import Any, Callable, List, Mapping, Optional
 
 # model.KIND_NAMES -> short labels for the console
 SHORT_KINDS = {
@@ -88,3 +90,61 @@ def event_rates(counts_now: Mapping[str, int], counts_before: Mapping[str, int],
     if not sim_seconds > 0:
         return {k: 0.0 for k in counts_now}
     return {k: (counts_now[k] - counts_before.get(k, 0)) / sim_seconds for k in counts_now}
+
+
+class StatusReporter:
+    """Logs :func:`format_status` every ``status_period`` wall seconds (0: never).
+
+    ``run`` is the pacing (its ``stalled`` and ``holding``), ``kind_totals`` the cumulative
+    event counts by kind name, ``recorder()`` the running recorder or None, ``regime()`` the
+    current regime label.
+    """
+
+    def __init__(self, node: Any, steady_clock: Any, sim: Any, settings: Callable[[], Any],
+                 run: Any, kind_totals: Mapping[str, int],
+                 subscriber_counts: Callable[[], List[int]], recorder: Callable[[], Any],
+                 regime: Callable[[], str]) -> None:
+        self._node = node
+        self._clock = steady_clock
+        self._sim = sim
+        self._settings = settings
+        self._run = run
+        self._kinds = kind_totals
+        self._subscriber_counts = subscriber_counts
+        self._recorder = recorder
+        self._regime = regime
+        self._then = (time.monotonic(), 0.0, dict(kind_totals))
+        self._timer = None
+        self.restart_timer()
+
+    def restart_timer(self) -> None:
+        """(Re)create the timer for the current status_period."""
+        if self._timer is not None:
+            self._node.destroy_timer(self._timer)
+            self._timer = None
+        period = self._settings().status_period
+        if period > 0:
+            self._timer = self._node.create_timer(period, self.log, clock=self._clock)
+
+    def status(self) -> Status:
+        """What the console status line shows, since the previous line."""
+        wall_then, sim_then, kinds_then = self._then
+        now, sim_t = time.monotonic(), self._sim.t
+        sim_s = sim_t - sim_then
+        counts = self._subscriber_counts()
+        cfg = self._settings()
+        rec = self._recorder()
+        state = ('stalled' if self._run.stalled else 'paused' if cfg.paused
+                 else 'holding' if self._run.holding else '')
+        out = Status(sim_time_s=sim_t, achieved_rtf=sim_s / max(now - wall_then, 1e-9),
+                     target_rtf=cfg.real_time_factor, regime=self._regime(),
+                     event_rates=event_rates(self._kinds, kinds_then, sim_s),
+                     subscribers=sum(counts), topics=sum(1 for c in counts if c),
+                     recording_path=rec.path if rec is not None else None,
+                     recording_bytes=rec.bytes_written if rec is not None else 0,
+                     state=state)
+        self._then = (now, sim_t, dict(self._kinds))
+        return out
+
+    def log(self) -> None:
+        self._node.get_logger().info(format_status(self.status()))

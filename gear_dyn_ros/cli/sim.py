@@ -1,0 +1,98 @@
+"""``sim``: run the ``gear_dyn`` node until a signal or the end of the ROS context.
+
+The shipped config/gear_params.yaml goes in front of the command line, so later
+``--params-file``s and ``-p`` override it.  Every override is checked against the parameter
+specifications before rclpy starts (ros/node/startup.py): a bad one is one line and exit 2.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from typing import Any, List, Optional, Sequence
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.signals import SignalHandlerOptions
+
+from .. import contract
+from ..model.params_file import default_params_file
+from ..ros.node import startup
+from ..ros.node.sim_node import SETTINGS, SimNode
+
+RCLError = _rclpy.RCLError
+
+
+def with_default_params_file(argv: List[str]) -> List[str]:
+    """Put the installed config/gear_params.yaml first, so later files and -p override it."""
+    path = default_params_file()
+    try:
+        open(path, 'rb').close()
+    except OSError:
+        return list(argv)
+    return [argv[0], '--ros-args', '--params-file', path, '--'] + list(argv[1:])
+
+
+def _node_name(argv: Sequence[str]) -> str:
+    """The node name after a ``-r __node:=NAME`` remap, if any."""
+    args = startup.ros_arguments(argv)
+    for flag, value in zip(args, args[1:]):
+        if flag in ('-r', '--remap') and value.startswith('__node:='):
+            return value.split(':=', 1)[1]
+    return contract.NODE_NAME
+
+
+class _StopRequest:
+    """SIGINT/SIGTERM set a flag; the spin loop ends and the node shuts down in order.
+
+    Why not rclpy's own handlers: they invalidate the context at once, so closing the
+    recording afterwards could no longer log to /rosout, and an exception raised inside a
+    callback could interrupt a half-written chunk.
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+        signal.signal(signal.SIGINT, self._handle)
+        signal.signal(signal.SIGTERM, self._handle)
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        self.requested = True
+
+
+def main(args: Optional[List[str]] = None) -> None:
+    argv = with_default_params_file(sys.argv if args is None else args)
+    checked = startup.check(argv, _node_name(argv), SETTINGS, ('use_sim_time',))
+    if checked.errors:
+        for reason in checked.errors:
+            print(f'gear_dyn: bad parameters: {reason}', file=sys.stderr)
+        sys.exit(2)
+    stop = _StopRequest()
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        node = SimNode()
+        if checked.unknown:
+            node.get_logger().warn('unknown parameter(s) ignored: ' + ', '.join(
+                f'{name} (from {checked.sources[name]})' for name in sorted(checked.unknown)))
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.requested and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RCLError:
+        if rclpy.ok() and not stop.requested:
+            raise
+    except (ValueError, ParameterException) as exc:
+        print(f'gear_dyn: bad parameters: {exc}', file=sys.stderr)
+        sys.exit(2)
+    finally:
+        if node is not None:
+            node.destroy_node()      # finishes the recording while /rosout still works
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
