@@ -36,6 +36,11 @@ MAX_STEPS_PER_PIECE = 60_000
 # ... and at most this much wall time by the measured cost of a step (a loaded machine runs
 # fewer steps per piece), so that a tick never stretches past about TICK_BUDGET_S.
 PIECE_WALL_S = 0.015
+# Timer period while a tick ended still behind: the next tick follows at once.  Without it the
+# node's share of a core was capped at one tick's budget per period: chunk_duration 1 s at real
+# time ticks every 0.1 s, one 15 ms piece per tick, RTF 0.33 at 0.15 core while warning
+# "cannot keep up".  Back to the chunk's period as soon as a tick catches up.
+CATCH_UP_PERIOD_S = 0.001
 # Behind the wall clock by more than this (wall seconds) = give up catching up: re-anchor
 # the pacing (no sample is dropped; simulation time just runs slower) and warn.
 MAX_LAG_WALL_S = 0.5
@@ -63,7 +68,8 @@ class Pacer:
         self._wall0 = time.monotonic()
         self._sim0 = 0.0
         self.totals = {'divergences': 0, 'lag_resets': 0}
-        self._timer = node.create_timer(self.tick_period(), self.tick, clock=steady_clock)
+        self._period_ns = int(self.tick_period() * 1e9)
+        self._timer = node.create_timer(self._period_ns * 1e-9, self.tick, clock=steady_clock)
 
     # -- the diagnostics window and the anchor -----------------------------------------------
     def next_window(self, now: float) -> Window:
@@ -86,6 +92,7 @@ class Pacer:
         self.stalled = False
 
     def tick_period(self) -> float:
+        """One chunk of simulation per period at the requested factor, within [1, 100] ms."""
         cfg = self._settings()
         rtf = cfg.real_time_factor
         if rtf <= 0:
@@ -94,8 +101,16 @@ class Pacer:
 
     def retime(self) -> None:
         """real_time_factor or chunk_duration changed: the timer follows."""
-        self._timer.timer_period_ns = int(self.tick_period() * 1e9)
+        self._period_ns = int(self.tick_period() * 1e9)
+        self._timer.timer_period_ns = self._period_ns
         self._timer.reset()
+
+    def _set_period(self, period: float) -> None:
+        ns = int(period * 1e9)
+        if ns != self._period_ns:
+            self._period_ns = ns
+            self._timer.timer_period_ns = ns
+            self._timer.reset()
 
     def chunk_length(self) -> Optional[float]:
         """Simulation time of the next piece: a chunk, cut to a bounded amount of work."""
@@ -114,10 +129,17 @@ class Pacer:
 
     # -- the timer callback -------------------------------------------------------------------
     def tick(self) -> None:
+        """The timer callback: work while behind the wall clock, within the tick's budget."""
+        behind = self._work()
+        self._set_period(CATCH_UP_PERIOD_S if behind else self.tick_period())
+
+    def _work(self) -> bool:
+        """Pieces until caught up with the wall clock or out of budget; True when the budget
+        (not the clock) ended it at a real-time factor, i.e. the next tick should come now."""
         cfg = self._settings()
         if cfg.paused or self.stalled:
             self.rebase()
-            return
+            return False
         rtf = cfg.real_time_factor
         start = time.monotonic()
         deadline = start + (TICK_BUDGET_S if rtf > 0 else FAST_TICK_BUDGET_S)
@@ -130,12 +152,12 @@ class Pacer:
                     self.holding = True
                     self._log.info(f'holding at stop_time {self._settings().stop_time:g} s')
                 self.rebase()
-                return
+                return False
             self.holding = False
             if rtf > 0:
                 due = self._sim0 + (time.monotonic() - self._wall0) * rtf
                 if self._sim.t >= due:
-                    break
+                    return False                # caught up (no lag to count)
             t0 = time.monotonic()
             steps = self.advance(length, deadline)
             t1 = time.monotonic()
@@ -146,6 +168,7 @@ class Pacer:
                 break
         if rtf > 0 and math.isfinite(due):
             self._after_tick(due, rtf, self._settings().chunk_duration)
+        return rtf > 0 and not self.stalled and self._node.context.ok()
 
     def _after_tick(self, due: float, rtf: float, chunk_duration: float) -> None:
         """Count a late tick; far behind, give up catching up (re-anchor) and warn."""
