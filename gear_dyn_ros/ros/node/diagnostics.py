@@ -182,7 +182,6 @@ class Reporter:
         self._publishing = publishing
         self._pacing = pacing
         self._extras = tuple(extras)
-        self.regime = ''                # of the last reported window
         self._timer = node.create_timer(1.0, self.publish, clock=steady_clock)
 
     def publish(self) -> None:
@@ -218,4 +217,3 @@ class Reporter:
         for name, status in self._extras:
             msg.status.append(extra_status(name, contract.NODE_NAME, *status()))
         self._out.emit('diagnostics', serialize_message(msg), stamp_ns)
-        self.regime = regime(window.mesh_kinds)

@@ -85,7 +85,7 @@ class SimNode(Node):
                                         ('ground truth', self.scenario.status)))
         self.status_line = StatusReporter(
             self, steady, sim, settings, self.pacing, self.publishing.kind_totals,
-            self.emission.subscriber_counts, self._recorder, lambda: self.diagnostics.regime)
+            self.emission.subscriber_counts, self._recorder)
         self.get_logger().info(
             f'streaming at {cfg.sample_rate:g} Hz (lossless ~/samples), DAQ '
             f'{cfg.daq_rate:g} Hz (fine grid {cfg.fine_rate:g} Hz), live '

@@ -13,7 +13,9 @@ from dataclasses import dataclass, field
 import math
 import os
 import time
-from typing import Any, Callable, List, Mapping, Optional
+from typing import Any, Callable, Dict, List, Mapping, Optional
+
+from ...dynamics.classify import impact_regime
 
 # model.KIND_NAMES -> short labels for the console
 SHORT_KINDS = {
@@ -96,14 +98,16 @@ class StatusReporter:
     """Logs :func:`format_status` every ``status_period`` wall seconds (0: never).
 
     ``run`` is the pacing (its ``stalled`` and ``holding``), ``kind_totals`` the cumulative
-    event counts by kind name, ``recorder()`` the running recorder or None, ``regime()`` the
-    current regime label.
+    event counts by kind name, ``recorder()`` the running recorder or None.  The regime and the
+    event rates of a line come from the same events, those since the previous line: a regime
+    taken from another window (the last /diagnostics one) said "no impact" next to 8.56 k drive
+    impacts/s after a change of omega_h.
     """
 
     def __init__(self, node: Any, steady_clock: Any, sim: Any, settings: Callable[[], Any],
                  run: Any, kind_totals: Mapping[str, int],
-                 subscriber_counts: Callable[[], List[int]], recorder: Callable[[], Any],
-                 regime: Callable[[], str]) -> None:
+                 subscriber_counts: Callable[[], List[int]],
+                 recorder: Callable[[], Any]) -> None:
         self._node = node
         self._clock = steady_clock
         self._sim = sim
@@ -112,7 +116,7 @@ class StatusReporter:
         self._kinds = kind_totals
         self._subscriber_counts = subscriber_counts
         self._recorder = recorder
-        self._regime = regime
+        self._regime = ''               # of the last line that simulated anything
         self._then = (time.monotonic(), 0.0, dict(kind_totals))
         self._timer = None
         self.restart_timer()
@@ -136,8 +140,10 @@ class StatusReporter:
         rec = self._recorder()
         state = ('stalled' if self._run.stalled else 'paused' if cfg.paused
                  else 'holding' if self._run.holding else '')
+        if sim_s > 0:                   # paused or holding: the regime it stopped in
+            self._regime = impact_regime(counts_since(self._kinds, kinds_then))
         out = Status(sim_time_s=sim_t, achieved_rtf=sim_s / max(now - wall_then, 1e-9),
-                     target_rtf=cfg.real_time_factor, regime=self._regime(),
+                     target_rtf=cfg.real_time_factor, regime=self._regime,
                      event_rates=event_rates(self._kinds, kinds_then, sim_s),
                      subscribers=sum(counts), topics=sum(1 for c in counts if c),
                      recording_path=rec.path if rec is not None else None,
@@ -148,3 +154,9 @@ class StatusReporter:
 
     def log(self) -> None:
         self._node.get_logger().info(format_status(self.status()))
+
+
+def counts_since(counts_now: Mapping[str, int], counts_before: Mapping[str, int]
+                 ) -> Dict[str, int]:
+    """Events per kind between two snapshots of cumulative counts."""
+    return {k: counts_now[k] - counts_before.get(k, 0) for k in counts_now}
