@@ -3,10 +3,17 @@
 The shipped config/gear_params.yaml goes in front of the command line, so later
 ``--params-file``s and ``-p`` override it.  Every override is checked against the parameter
 specifications before rclpy starts (ros/node/startup.py): a bad one is one line and exit 2.
+
+Signals (docs/node.md): SIGINT, SIGTERM, SIGHUP, SIGUSR1, SIGUSR2 and SIGQUIT all end the node
+in order, with one log line naming the signal, and a running recording is closed with its
+summary and index.  SIGQUIT first writes every thread's Python stack to stderr (faulthandler,
+at once, even while the main thread is stuck), so a hung node shows where it hangs.  A SIGHUP
+that the parent ignores (``nohup``) stays ignored.
 """
 
 from __future__ import annotations
 
+import faulthandler
 import signal
 import sys
 from typing import Any, List, Optional, Sequence
@@ -44,21 +51,44 @@ def _node_name(argv: Sequence[str]) -> str:
     return contract.NODE_NAME
 
 
+# Every signal that ends the node in order.  Python's defaults kill it on the spot for SIGHUP
+# (a closed terminal), SIGUSR1 and SIGUSR2, which left a recording without its summary;
+# SIGQUIT would dump core (and is ignored in a background job of a shell).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGUSR1, signal.SIGUSR2,
+                signal.SIGQUIT)
+
+
 class _StopRequest:
-    """SIGINT/SIGTERM set a flag; the spin loop ends and the node shuts down in order.
+    """A stop signal sets a flag; the spin loop ends and the node shuts down in order.
 
     Why not rclpy's own handlers: they invalidate the context at once, so closing the
     recording afterwards could no longer log to /rosout, and an exception raised inside a
-    callback could interrupt a half-written chunk.
+    callback could interrupt a half-written chunk.  Why a flag and no logging here: the
+    handler runs between two bytecodes of whatever the main thread does.
     """
 
     def __init__(self) -> None:
-        self.requested = False
-        signal.signal(signal.SIGINT, self._handle)
-        signal.signal(signal.SIGTERM, self._handle)
+        self.signum: Optional[int] = None
+        for sig in STOP_SIGNALS:
+            if sig == signal.SIGHUP and signal.getsignal(sig) == signal.SIG_IGN:
+                continue                # nohup: the node outlives its terminal on purpose
+            signal.signal(sig, self._handle)
+        # After the handler, so that it chains to it: the stacks first, then the stop.
+        faulthandler.register(signal.SIGQUIT, all_threads=True, chain=True)
+
+    @property
+    def requested(self) -> bool:
+        return self.signum is not None
 
     def _handle(self, signum: int, frame: Any) -> None:
-        self.requested = True
+        if self.signum is None:
+            self.signum = signum
+
+    def log(self, node: Any) -> None:
+        """The one line that says why the node stops (none when rclpy ended it)."""
+        if self.signum is not None:
+            node.get_logger().info(f'{signal.Signals(self.signum).name} received: shutting '
+                                   'down (a recording is closed with its summary)')
 
 
 def main(args: Optional[List[str]] = None) -> None:
@@ -90,6 +120,7 @@ def main(args: Optional[List[str]] = None) -> None:
         sys.exit(2)
     finally:
         if node is not None:
+            stop.log(node)
             node.destroy_node()      # finishes the recording while /rosout still works
         rclpy.try_shutdown()
 
