@@ -28,6 +28,18 @@ def _six(value: float) -> List[float]:
     return [value] * 6
 
 
+# Why the pitting amplitude stops at 0.1 mm (10 b_c at the paper's b_c): the bump forces the
+# mesh coordinate to follow it, at a velocity of about 0.8 (a / b_c) omega_h / width (in
+# b_c omega_n).  At the narrowest width, 0.05, a 1 mm bump reached 1630 there, past the default
+# divergence_limit of 1000: the node reset to rest inside the bump, where the first step
+# diverged again, and stalled.  At 0.1 mm with every other fault at its range end as well the
+# state stays within 170 b_c (measured), six times inside the limit.
+PITTING_NOTE = ('at most 0.1 mm: the bump moves the mesh coordinate at about '
+                '0.8 (a/b_c) omega_h/width b_c omega_n; 1 mm at width 0.05 passed the default '
+                'divergence_limit (1000 b_c) and stalled the node; at a high omega_h keep that '
+                'velocity inside divergence_limit')
+
+
 @dataclass(frozen=True)
 class GearParams:
     """All model inputs in SI (angles in rad) plus the paper's dimensionless excitation."""
@@ -97,14 +109,16 @@ class GearParams:
     pinion_pitting_tooth: int = param(0, '1', 'pinion tooth (0..7) with pitting or a spall',
                                       lo=0, hi=PINION_TEETH - 1)
     pinion_pitting_amplitude: float = param(
-        0.0, 'm', 'peak of its transmission-error bump (material removed)', lo=0.0, hi=1e-3)
+        0.0, 'm', 'peak of its transmission-error bump (material removed)', lo=0.0, hi=1e-4,
+        note=PITTING_NOTE)
     pinion_pitting_width: float = param(
         0.25, '1', 'support of the bump as a fraction of the mesh cycle, centred on the pitch '
         'point', lo=0.05, hi=1.0, note='>= 0.05 so that the bump spans several RK4 steps')
     gear_pitting_tooth: int = param(0, '1', 'gear tooth (0..40) with pitting or a spall',
                                     lo=0, hi=GEAR_TEETH - 1)
     gear_pitting_amplitude: float = param(
-        0.0, 'm', 'peak of its transmission-error bump (material removed)', lo=0.0, hi=1e-3)
+        0.0, 'm', 'peak of its transmission-error bump (material removed)', lo=0.0, hi=1e-4,
+        note=PITTING_NOTE)
     gear_pitting_width: float = param(
         0.25, '1', 'support of the bump as a fraction of the mesh cycle, centred on the pitch '
         'point', lo=0.05, hi=1.0, note='>= 0.05 so that the bump spans several RK4 steps')
