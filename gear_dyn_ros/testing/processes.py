@@ -30,10 +30,10 @@ from typing import Dict, IO, List, Mapping, Optional, Sequence
 
 PACKAGE = 'gear_dyn_ros'
 PR_SET_PDEATHSIG = 1
-# Modules that have held an executable's main(), newest first (``python -m`` fallback).
+# The module of an executable's main() (``python -m`` fallback).
 FALLBACK_MODULES = {
-    'sim': ('gear_dyn_ros.cli.sim', 'gear_dyn_ros.ros.node.sim_node'),
-    'replay': ('gear_dyn_ros.cli.replay', 'gear_dyn_ros.ros.replay'),
+    'sim': ('gear_dyn_ros.cli.sim',),
+    'replay': ('gear_dyn_ros.cli.replay',),
 }
 
 
