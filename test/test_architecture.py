@@ -57,12 +57,7 @@ KNOWN_ARROWS: FrozenSet[Tuple[str, str]] = frozenset()
 # docs/design.md: the lead clears each entry after merging the cut; an entry that is no longer
 # over 400 lines fails, so the list cannot go stale.
 KNOWN_LONG = frozenset({
-    'gear_dyn_ros/ros/node/sim_node.py',
-    'gear_dyn_ros/recording/reader.py',
-    'gear_dyn_ros/recording/writer.py',
     'gear_dyn_ros/scenario/format.py',
-    'gear_dyn_ros/ros/encoders/messages.py',
-    'gear_dyn_ros/ros/foxglove/bridge.py',
 })
 
 

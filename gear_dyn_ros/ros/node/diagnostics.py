@@ -7,7 +7,6 @@ rates, excitation and load, numerical health).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 import time
 from typing import Any, Callable, Dict, List, Sequence, Tuple, TYPE_CHECKING
 
@@ -17,10 +16,11 @@ from rclpy.time import Time
 
 from ... import contract
 from ...dynamics.classify import impact_regime, REGIMES  # noqa: F401 (REGIMES re-exported)
-from ...model import Chunk, KIND_NAMES, pinion_torque
+from ...model import KIND_NAMES, pinion_torque
 from ..encoders import messages, objects
+from .window import Window  # noqa: F401 (re-exported: the report's input)
 
-if TYPE_CHECKING:       # the parts it reads (pacing imports this module for its Window)
+if TYPE_CHECKING:       # the parts it reads
     from ...model import Simulator
     from ..settings import NodeSettings
     from .emission import Emission
@@ -38,44 +38,6 @@ BEHIND_FRACTION = 0.95
 def regime(kind_counts: Dict[int, int]) -> str:
     """Impact regime (``classify.impact_regime``) from the mesh event counts by kind code."""
     return impact_regime({KIND_NAMES[k]: c for k, c in kind_counts.items()})
-
-
-@dataclass
-class Window:
-    """Accumulates one diagnostics window (reset after each report)."""
-
-    sim_seconds: float = 0.0
-    samples: int = 0
-    blocks: int = 0
-    events: int = 0
-    kinds: Dict[int, int] = field(default_factory=dict)
-    mesh_kinds: Dict[int, int] = field(default_factory=dict)
-    divergences: int = 0
-    stalls: int = 0
-    behind: int = 0             # ticks that ended more than one chunk late
-    lag_resets: int = 0         # times the pacing gave up catching up
-    max_abs_delta: float = 0.0
-    finite: bool = True
-    started: float = field(default_factory=time.monotonic)     # wall clock [s] at the start
-
-    def add(self, chunk: Chunk) -> None:
-        self.sim_seconds += chunk.t_end - chunk.t_start
-        n = len(chunk.samples)
-        self.samples += n
-        if n:
-            self.blocks += 1
-            d = chunk.samples.delta
-            self.finite &= bool(np.isfinite(chunk.samples.raw).all())
-            self.max_abs_delta = max(self.max_abs_delta, float(np.max(np.abs(d))))
-        ev = chunk.events
-        self.events += len(ev)
-        if len(ev):
-            kinds, counts = np.unique(ev.kind, return_counts=True)
-            for k, c in zip(kinds.tolist(), counts.tolist()):
-                self.kinds[k] = self.kinds.get(k, 0) + c
-            mesh = ev.kind[ev.channel == 0]
-            for k in mesh.tolist():
-                self.mesh_kinds[k] = self.mesh_kinds.get(k, 0) + 1
 
 
 def _kv(key: str, value) -> KeyValue:

@@ -22,7 +22,7 @@ from rclpy.node import Node
 
 from ...model import Chunk, Simulator
 from ..settings import MAX_BLOCK_POINTS, NodeSettings
-from .diagnostics import Window
+from .window import Window
 from .publishing import ChunkPublisher
 from .scenario_driver import ScenarioDriver
 
