@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from gear_dyn_ros.model import f_m_from_torque, GearParams
-from gear_dyn_ros.scenario.format import RESERVED_FAULTS, Scenario, ScenarioError
+from gear_dyn_ros.scenario.build import RESERVED_FAULTS
+from gear_dyn_ros.scenario.errors import ScenarioError
+from gear_dyn_ros.scenario.format import Scenario
 
 EXAMPLES = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'scenarios')
 

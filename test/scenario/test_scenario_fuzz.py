@@ -7,7 +7,9 @@ import numpy as np
 import yaml
 
 from gear_dyn_ros.model.params import SPECS
-from gear_dyn_ros.scenario.format import RESERVED_FAULTS, Scenario, ScenarioError
+from gear_dyn_ros.scenario.build import RESERVED_FAULTS
+from gear_dyn_ros.scenario.errors import ScenarioError
+from gear_dyn_ros.scenario.format import Scenario
 
 NAMES = ['omega_h', 'f_m', 'zeta', 'epsilon', 'half_backlash', 'load_torque',
          'pinion_fault_severity', 'gear_fault_tooth', 'steps_per_period', 'pinion_mass',

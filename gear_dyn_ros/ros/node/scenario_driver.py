@@ -3,10 +3,10 @@
 Why through the parameter services: every scripted change is a ``set_parameters_atomically``
 on the node itself, so it takes the node's one validation path (ParameterRouter), appears on
 ``/parameter_events`` and in the recording exactly like a user's change, and reads back with
-``ros2 param get``.  *When* a change applies is :class:`~gear_dyn_ros.scenario.offline.
+``ros2 param get``.  *When* a change applies is :class:`~gear_dyn_ros.scenario.cursor.
 ScenarioCursor`'s rule, shared with the offline driver: the node cuts its pieces at every
 boundary (update grid and jumps) and applies the values there, at the first RK4 step boundary
-at or after that time, so a node run equals ``scenario_run.run_scenario`` bit for bit.
+at or after that time, so a node run equals ``scenario.offline.run_scenario`` bit for bit.
 
 Choices (docs/nvh.md): the scenario's values at its t = 0 are set before the Simulator is
 built (it starts at rest in their static equilibrium, like the offline driver); after the end
@@ -26,9 +26,11 @@ from rclpy.parameter import Parameter
 from ... import contract
 from ...model import GearParams, pinion_torque
 from ...model.params import FAULTS
-from ...scenario.format import RESERVED_FAULTS, Scenario, ScenarioError
+from ...scenario.build import RESERVED_FAULTS
+from ...scenario.cursor import ScenarioCursor
+from ...scenario.errors import ScenarioError
 from ...scenario.files import resolve, shipped
-from ...scenario.offline import ScenarioCursor
+from ...scenario.format import Scenario
 from .. import parameters
 
 PARAMETER = 'scenario'
