@@ -1,34 +1,27 @@
 """Read ``config/gear_params.yaml`` (ROS 2 parameter-file format) into a :class:`GearParams`.
 
 The same file drives the node (``--ros-args --params-file``) and the offline tools, so the
-offline tools read it the way rcl does: ``<node name or /**>: ros__parameters: {...}``.
+offline tools read it the way rcl does: ``<node name or /**>: ros__parameters: {...}``, the
+scalars typed as rcl types them and within the limits of :mod:`.yaml_file`.
 """
 
+from dataclasses import dataclass
 import os
 import re
-from typing import Any, Dict, IO, Iterable, Optional, Union
-
-import yaml
+from typing import Any, Dict, IO, Iterable, List, Optional, Tuple, Union
 
 from ..contract import NODE_NAME
-from . import spec
+from . import spec, yaml_file
 from .params import GearParams, PARAM_NAMES
 
 PACKAGE = 'gear_dyn_ros'
+PARAMS_KEY = 'ros__parameters'
 
 
-class _RosYamlLoader(yaml.SafeLoader):
-    """YAML as rcl reads parameter files: ``1e-5`` is a number (YAML 1.1 wants ``1.0e-5``)."""
-
-
-_RosYamlLoader.add_implicit_resolver(
-    'tag:yaml.org,2002:float', re.compile(r'^[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)[eE][-+]?[0-9]+$'),
-    list('-+0123456789.'))
-
-
-def load_yaml(source: Union[str, IO[str]]) -> Any:
-    """Parse YAML text or a stream with rcl's number rules."""
-    return yaml.load(source, Loader=_RosYamlLoader)  # noqa: S506 - a SafeLoader subclass
+def load_yaml(source: Union[str, IO[str]], name: str = '<value>') -> Any:
+    """Parse YAML text (or a stream) as rcl types it, within the reader's limits."""
+    text = source if isinstance(source, str) else source.read()
+    return yaml_file.parse(text, name)
 
 
 def default_params_file() -> str:
@@ -44,18 +37,126 @@ def default_params_file() -> str:
     return os.path.join(source_root, 'config', 'gear_params.yaml')
 
 
+@dataclass(frozen=True)
+class Assignment:
+    """One value given for a parameter, and where: ``order`` is its place on the command line
+    (file or rule index, then line), ``source`` says it to a user (``p.yaml:5``)."""
+
+    value: Any
+    source: str
+    order: Tuple[int, int]
+
+
+class RosParams:
+    """The table rcl builds from every ``--params-file`` and ``-p`` rule, in command-line order.
+
+    Why a copy of rcl's rules: rcl_yaml_param_parser merges all files and rules into one list
+    of node-name entries, each added where its name first appears (a later file's
+    ``gear_dyn:`` overwrites values inside the first ``gear_dyn`` entry, in place), and rclpy
+    then applies every entry that matches the node in that list's order.  So a value's winner
+    is not simply the last one given: the shipped file opens with ``gear_dyn:``, so any later
+    ``/**`` value (a plain ``-p`` rule is one) wins over any ``gear_dyn:`` value.  The start-up
+    check must validate the value the node will get, so it merges the same way.
+    """
+
+    def __init__(self) -> None:
+        self.entries: Dict[str, Dict[str, Assignment]] = {}     # first-appearance order
+        self.sections: List[Tuple[str, str]] = []               # (node name, file) per file
+
+    def add(self, node: str, name: str, value: Any, source: str, order: Tuple[int, int]) -> None:
+        """A rule ``node:name:=value`` (rcl's node name for a plain ``-p`` is ``/**``)."""
+        self.entries.setdefault(node, {})[name] = Assignment(value, source, order)
+
+    def add_file(self, path: str, index: int, deadline: Optional[float] = None) -> None:
+        """Every section of one parameter file; YamlFileError naming ``file:line``."""
+        doc, _ = yaml_file.load_file(path, deadline=deadline)
+        if not isinstance(doc, dict):
+            raise yaml_file.YamlFileError(path, 1, 'expected "<node>: ros__parameters: '
+                                          f'{{...}}" at the top, got {_kind(doc)}')
+        self._walk(doc, [], path, index)
+
+    def _walk(self, level: dict, names: List[str], path: str, index: int) -> None:
+        for key, value in level.items():
+            line = level.lines.get(key, level.line)
+            if key == PARAMS_KEY:
+                if not names:
+                    raise yaml_file.YamlFileError(path, line, f'no node name before {PARAMS_KEY}')
+                if not isinstance(value, dict):
+                    raise yaml_file.YamlFileError(path, line, f'section {"/".join(names)!r} has '
+                                                  f'no {PARAMS_KEY} mapping')
+                node = '/'.join(names)
+                self.entries.setdefault(node, {})
+                self.sections.append((node, path))
+                self._params(value, '', node, path, index)
+            elif isinstance(value, dict):
+                self._walk(value, names + [str(key)], path, index)
+            else:
+                raise yaml_file.YamlFileError(path, line, f'section {key!r} has no {PARAMS_KEY} '
+                                              f'mapping (a {_kind(value)} before {PARAMS_KEY})')
+
+    def _params(self, level: dict, prefix: str, node: str, path: str, index: int) -> None:
+        for key, value in level.items():
+            line = level.lines.get(key, level.line)
+            name = prefix + str(key)
+            if isinstance(value, dict):                  # a namespace: rcl's dotted names
+                self._params(value, name + '.', node, path, index)
+                continue
+            if isinstance(value, list):
+                kinds = {_kind(v) for v in value}
+                if kinds & {'mapping', 'sequence'}:
+                    raise yaml_file.YamlFileError(path, line, f'{name}: a list of scalars only')
+                if len(kinds) > 1:
+                    raise yaml_file.YamlFileError(
+                        path, line, f'{name}: every entry of a list must have the same type '
+                        f'(got {", ".join(sorted(kinds))}; write 1.0, not 1, in a list of '
+                        'floats)')
+            self.add(node, name, value, f'{path}:{line}', (index, line))
+
+    def matching(self, node_name: str) -> List[str]:
+        """The entries rclpy applies to ``/node_name``, in the order it applies them."""
+        return [n for n in self.entries if matches(n, node_name)]
+
+    def assignments(self, node_name: str) -> Dict[str, List[Assignment]]:
+        """{parameter: every matching assignment, the winner last}."""
+        out: Dict[str, List[Assignment]] = {}
+        for node in self.matching(node_name):
+            for name, a in self.entries[node].items():
+                out.setdefault(name, []).append(a)
+        return out
+
+    def values(self, node_name: str) -> Dict[str, Any]:
+        """What the node named ``node_name`` gets."""
+        return {n: a[-1].value for n, a in self.assignments(node_name).items()}
+
+
+def matches(entry: str, node_name: str) -> bool:
+    """rclpy's rule (``_populate_node_parameters_from_rcl_params``): the entry's name with a
+    leading ``/``, ``/*`` read as one name level and ``/**`` as any, matched in full."""
+    name = entry if entry.startswith('/') else '/' + entry
+    pattern = name.replace('/*', r'(/\w+)')
+    try:
+        return re.fullmatch(pattern, '/' + node_name.lstrip('/')) is not None
+    except re.error:
+        return False
+
+
+def _kind(value: Any) -> str:
+    if isinstance(value, dict):
+        return 'mapping'
+    if isinstance(value, list):
+        return 'sequence'
+    return {bool: 'bool', int: 'integer', float: 'double', str: 'string'}.get(
+        type(value), type(value).__name__)
+
+
 def read_ros_parameters(path: str, node_name: str = NODE_NAME) -> Dict[str, Any]:
-    """All ``ros__parameters`` for ``node_name`` (wildcard ``/**`` entries first)."""
-    with open(path, 'r', encoding='utf-8') as stream:
-        doc = load_yaml(stream) or {}
-    merged: Dict[str, Any] = {}
-    for key in ('/**', node_name, '/' + node_name):
-        section = doc.get(key)
-        if isinstance(section, dict):
-            merged.update(section.get('ros__parameters', {}) or {})
-    if not merged:
+    """All ``ros__parameters`` ``node_name`` gets from one file, merged as rcl merges them;
+    ValueError (one line naming the file) if it cannot be read or has no such section."""
+    table = RosParams()
+    table.add_file(path, 0)
+    if not table.matching(node_name):
         raise ValueError(f'{path}: no "{node_name}: ros__parameters:" section')
-    return merged
+    return table.values(node_name)
 
 
 def parse_override(text: str) -> Dict[str, Any]:

@@ -8,6 +8,7 @@ the entry kinds, the reserved names) and the rules a file must obey; the loaded
 from __future__ import annotations
 
 import math
+import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -30,24 +31,33 @@ BASE_KINDS = ('set', 'ramp_to', 'rate', 'rate_per_hour')
 ADD_KINDS = ('sine', 'random')
 ENTRY_KEYS = {'t', 'until', 'over'} | set(BASE_KINDS) | set(ADD_KINDS)
 DEFAULT_UPDATE_INTERVAL = 1e-3
-MAX_RANDOM_KNOTS = 10_000_000
+# What one scenario may cost (docs/nvh.md "Limits").  Every boundary of the update grid costs
+# the node a parameter set (about 0.5 ms), so the grid is at most 10 kHz; random knots are
+# 8 bytes each and every value evaluation walks all additive terms.
+MIN_UPDATE_INTERVAL = 1e-4            # s
+MAX_RANDOM_KNOTS = 1_000_000          # over all random entries together (8 MB)
+MAX_TERMS = 100                       # sine and random entries together
 
 
 class Builder:
     """Validates a scenario document entry by entry; every refusal names its line."""
 
-    def __init__(self, source: str, params: GearParams) -> None:
+    def __init__(self, source: str, params: GearParams,
+                 deadline: Optional[float] = None) -> None:
         self.source = source
         self.params = params
         self.torque_scale = f_m_from_torque(params, 1.0)
         self.update_interval = DEFAULT_UPDATE_INTERVAL
+        self.deadline = deadline            # time.monotonic() past which building stops
+        self.knots = 0                      # random knots drawn so far
+        self.terms = 0                      # additive entries so far
 
     def fail(self, line: int, msg: str) -> ScenarioError:
         return ScenarioError(f'{self.source}:{line}: {msg}')
 
     def build(self, text: str) -> Dict[str, Any]:
         """The keyword arguments of :class:`~gear_dyn_ros.scenario.format.Scenario`."""
-        doc = parse(text, self.source)
+        doc = parse(text, self.source, self.deadline)
         if not isinstance(doc, LineMap):
             raise self.fail(1, 'a scenario is a mapping with a "timeline" key')
         for key in doc:
@@ -59,9 +69,10 @@ class Builder:
             raise self.fail(doc.lines['duration'], f'duration must be > 0 s, got {duration}')
         dt = self.number(doc, 'update_interval', doc.line,
                          default=min(DEFAULT_UPDATE_INTERVAL, duration))
-        if not 0 < dt <= duration:
+        if not min(MIN_UPDATE_INTERVAL, duration) <= dt <= duration:
             raise self.fail(doc.lines.get('update_interval', doc.line),
-                            f'update_interval must be in (0, duration], got {dt}')
+                            f'update_interval must be in [{MIN_UPDATE_INTERVAL:g} s, duration], '
+                            f'got {dt:g}')
         self.update_interval = dt
         seed = doc.get('seed', 0)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -166,13 +177,15 @@ class Builder:
         slope, slope_until = 0.0, math.inf
         last_t = 0.0
         sines, randoms, adds = [], [], []
-        described: List[List[Any]] = []                   # [from, until, text]
+        described: List[List[Any]] = []                   # [from, until, text, base?]
+        last_base: Optional[List[Any]] = None
 
         def current(at: float) -> float:
             return kv[-1] + slope * (min(at, slope_until) - kt[-1])
 
         for j, e in enumerate(entries):
             line = entries.lines[j]
+            self.in_time(line)
             if not isinstance(e, LineMap):
                 raise self.fail(line, f'{name}: an entry is a mapping like '
                                 '{t: 1.0, set: 2.0}')
@@ -229,17 +242,24 @@ class Builder:
                     kt.append(t)
                     kv.append(v_t)
                     kl.append(line)
-                for d in described:                      # a base entry ends the last
-                    if d[3] and d[1] > t:
-                        d[1] = t
+                # A base entry ends the one before it.  Times never decrease, so every
+                # earlier base entry already ends at or before the last one's start: only
+                # the last can still be open.
+                if last_base is not None and last_base[1] > t:
+                    last_base[1] = t
                 end_t = t + e['over'] if what == 'ramp_to' else \
                     (until if what in ('rate', 'rate_per_hour') and 'until' in e else duration)
-                described.append([t, end_t, f'line {line}: {what} {body_text}', True])
+                last_base = [t, end_t, f'line {line}: {what} {body_text}', True]
+                described.append(last_base)
                 last_t = t
             else:
                 body = e[what]
                 if not isinstance(body, LineMap):
                     raise self.fail(e.lines[what], f'{name}: {what} takes a mapping')
+                self.terms += 1
+                if self.terms > MAX_TERMS:
+                    raise self.fail(line, f'{name}: more than {MAX_TERMS} sine and random '
+                                    'entries in one scenario')
                 if what == 'sine':
                     sines.append(self.sine(body, name, t, until))
                     adds.append((t, until, abs(sines[-1][2]), line))
@@ -285,9 +305,11 @@ class Builder:
                             'correlation_time >= update_interval '
                             f'({self.update_interval:g} s)')
         n = int(math.ceil((until - t) / tc)) + 2
-        if n > MAX_RANDOM_KNOTS:
-            raise self.fail(body.line, f'{name}: {n} random knots; raise '
-                            'correlation_time')
+        if self.knots + n > MAX_RANDOM_KNOTS:
+            raise self.fail(body.line, f'{name}: {n} random knots, with the other random '
+                            f'entries more than {MAX_RANDOM_KNOTS} ((until - t) / '
+                            'correlation_time); raise correlation_time')
+        self.knots += n
         own = body.get('seed', None)
         if own is not None and (isinstance(own, bool) or not isinstance(own, int)
                                 or own < 0):
@@ -306,6 +328,12 @@ class Builder:
             env = sum(a for s0, s1, a, _ in adds if s0 < t1 and s1 > t0)
             self.check_range(float(values.min()), env, name, line, spec)
             self.check_range(float(values.max()), env, name, line, spec)
+
+    def in_time(self, line: int) -> None:
+        """Refuse once the deadline has passed (a live load must not hold the node)."""
+        if self.deadline is not None and time.monotonic() > self.deadline:
+            raise self.fail(line, 'reading took too long (the file is too large or too '
+                            'complex)')
 
     def only(self, body: LineMap, keys: Sequence[str], name: str, what: str) -> None:
         for key in body:

@@ -53,7 +53,7 @@ class Channel:
         for t0, t1, dt, knots in self.randoms:
             on = (t >= t0) & (t < t1)
             x = np.clip((t - t0) / dt, 0.0, knots.size - 1.0)
-            v = v + np.where(on, np.interp(x, np.arange(knots.size, dtype=float), knots), 0.0)
+            v = v + np.where(on, unit_interp(x, knots), 0.0)
         v = v * self.scale
         if self.kind == 'int':
             return np.rint(v).astype(np.int64)
@@ -65,3 +65,17 @@ class Channel:
         t += [s[0] for s in self.sines] + [s[1] for s in self.sines]
         t += [r[0] for r in self.randoms] + [r[1] for r in self.randoms]
         return np.unique(np.array(t, dtype=float))
+
+
+def unit_interp(x: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """``np.interp(x, arange(knots.size), knots)`` for ``x`` in ``[0, knots.size - 1]``, to
+    the last bit, without building the ``arange``: a random term of a million knots would
+    allocate 8 MB at every evaluation, and the node evaluates at every boundary.
+
+    numpy's rule at knot ``j <= x < j + 1``: ``x`` on a knot gives the knot, else
+    ``(k[j+1] - k[j]) / 1.0 * (x - j) + k[j]``; the last knot is exact too.
+    """
+    j = np.floor(x).astype(np.intp)
+    nxt = np.minimum(j + 1, knots.size - 1)
+    frac = x - j
+    return np.where(frac == 0.0, knots[j], (knots[nxt] - knots[j]) * frac + knots[j])

@@ -42,6 +42,7 @@ change applies in :mod:`.cursor`; this module holds the loaded :class:`Scenario`
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -49,7 +50,9 @@ import numpy as np
 from ..model.params import GearParams
 from .build import Builder, RESERVED_FAULTS
 from .channel import Channel
-from .errors import ScenarioError
+from .yaml_lines import read
+
+LOAD_TIMEOUT_S = 3.0        # reading and validating one file, unless the caller says otherwise
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,13 @@ class Scenario:
     source: str = '<string>'
     reserved: Tuple[str, ...] = field(default=())     # reserved fault names it scripts
     params: GearParams = field(default_factory=GearParams)   # defaults of unscripted values
+    # every jump of every channel, sorted, computed once: a node asks for them at each piece
+    _breaks: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        breaks = [c.breaks() for c in self.channels.values()]
+        object.__setattr__(self, '_breaks', np.unique(np.concatenate(breaks)) if breaks
+                           else np.empty(0))
 
     def start_params(self) -> GearParams:
         """``params`` with the model parameters' values at t = 0 (faults left out)."""
@@ -73,19 +83,19 @@ class Scenario:
 
     # -- construction ---------------------------------------------------------------------
     @classmethod
-    def load(cls, path: str, params: Optional[GearParams] = None) -> 'Scenario':
-        """Read and validate a scenario file; ``params`` gives the starting values."""
-        try:
-            with open(path, 'r', encoding='utf-8') as f:
-                text = f.read()
-        except OSError as e:
-            raise ScenarioError(f'{path}: cannot read the scenario: {e.strerror}') from None
-        return cls.from_text(text, params, source=str(path))
+    def load(cls, path: str, params: Optional[GearParams] = None,
+             deadline: Optional[float] = None) -> 'Scenario':
+        """Read and validate a scenario file; ``params`` gives the starting values.  The file
+        is read within the limits of :mod:`.yaml_lines`; past ``deadline``
+        (``time.monotonic()``, default: :data:`LOAD_TIMEOUT_S` from now) loading stops."""
+        if deadline is None:
+            deadline = time.monotonic() + LOAD_TIMEOUT_S
+        return cls.from_text(read(str(path)), params, source=str(path), deadline=deadline)
 
     @classmethod
     def from_text(cls, text: str, params: Optional[GearParams] = None,
-                  source: str = '<string>') -> 'Scenario':
-        return cls(**Builder(source, params or GearParams()).build(text))
+                  source: str = '<string>', deadline: Optional[float] = None) -> 'Scenario':
+        return cls(**Builder(source, params or GearParams(), deadline).build(text))
 
     # -- evaluation -----------------------------------------------------------------------
     @property
@@ -115,10 +125,9 @@ class Scenario:
 
     def breaks_between(self, t0: float, t1: float) -> np.ndarray:
         """Times in (t0, t1) where some value jumps: a chunk is split there."""
-        if not self.channels:
-            return np.empty(0)
-        b = np.unique(np.concatenate([c.breaks() for c in self.channels.values()]))
-        return b[(b > t0) & (b < t1)]
+        b = self._breaks
+        lo, hi = np.searchsorted(b, t0, side='right'), np.searchsorted(b, t1, side='left')
+        return b[lo:max(lo, hi)].copy()
 
     def changes_between(self, t0: float, t1: float) -> List[Tuple[float, Dict[str, Any]]]:
         """[(t, {parameter: new value})] to apply in (t0, t1], in time order.

@@ -1,79 +1,45 @@
-"""YAML with line numbers: every mapping and sequence remembers where its items are.
+"""A scenario's YAML: the bounded reader of :mod:`gear_dyn_ros.model.yaml_file`, its errors as
+:class:`ScenarioError`, duplicate keys refused.
 
-Why: a scenario error must name the line of the offending key or entry, and PyYAML's plain
-dicts and lists forget the marks of the nodes they were built from.
+Why: a scenario error must name the line of the offending key or entry (so every mapping and
+sequence keeps its lines), and a scenario file comes from a parameter, so it is read with the
+same limits on file type, size, nesting, aliases and time as a ROS parameter file, and its
+numbers are typed the same way (``over: 1e-3`` is a number).
 """
 
 from __future__ import annotations
 
-from typing import Any, Dict, List
+from typing import Any, Optional
 
-import yaml
-
+from ..model import yaml_file
+from ..model.yaml_file import BoundedLoader, LineMap, LineSeq, YamlFileError
 from .errors import ScenarioError
 
-
-class LineMap(dict):
-    """A mapping with the line of each key (``lines``) and of itself (``line``)."""
-
-    def __init__(self, *args: Any, line: int = 1) -> None:
-        super().__init__(*args)
-        self.line = line
-        self.lines: Dict[Any, int] = {}
+__all__ = ['LineLoader', 'LineMap', 'LineSeq', 'parse', 'read']
 
 
-class LineSeq(list):
-    """A sequence with the line of each item (``lines``) and of itself (``line``)."""
+class LineLoader(BoundedLoader):
+    """The bounded loader, refusing a key given twice (a scenario has no 'last one wins')."""
 
-    def __init__(self, *args: Any, line: int = 1) -> None:
-        super().__init__(*args)
-        self.line = line
-        self.lines: List[int] = []
+    refuse_duplicates = True
 
 
-class LineLoader(yaml.SafeLoader):
-    """SafeLoader whose mappings and sequences remember the (1-based) line of each item."""
-
-    source = '<string>'
-
-    def construct_mapping(self, node, deep=False):
-        out = LineMap(line=node.start_mark.line + 1)
-        for key_node, value_node in node.value:
-            key = self.construct_object(key_node, deep=True)
-            try:
-                hash(key)
-            except TypeError:
-                raise ScenarioError(f'{self.source}:{key_node.start_mark.line + 1}: a key must '
-                                    'be a plain name') from None
-            if key in out:
-                raise ScenarioError(f'{self.source}:{key_node.start_mark.line + 1}: '
-                                    f'duplicate key {key!r}')
-            out[key] = self.construct_object(value_node, deep=True)
-            out.lines[key] = key_node.start_mark.line + 1
-        return out
-
-    def construct_sequence(self, node, deep=False):
-        out = LineSeq((self.construct_object(child, deep=True) for child in node.value),
-                      line=node.start_mark.line + 1)
-        out.lines = [child.start_mark.line + 1 for child in node.value]
-        return out
-
-
-LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
-                           LineLoader.construct_mapping)
-LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG,
-                           LineLoader.construct_sequence)
-
-
-def parse(text: str, source: str) -> Any:
+def parse(text: str, source: str, deadline: Optional[float] = None) -> Any:
     """The document of ``text`` with line-numbered mappings; ScenarioError naming
-    ``source:line`` if it is not valid YAML."""
+    ``source:line`` if it is not valid YAML or breaks a limit."""
     try:
-        return yaml.load(text, Loader=type('L', (LineLoader,), {'source': source}))
-    except ScenarioError:
-        raise
-    except yaml.YAMLError as e:
-        mark = getattr(e, 'problem_mark', None)
-        line = mark.line + 1 if mark is not None else 1
-        raise ScenarioError(f'{source}:{line}: not valid YAML: '
-                            f'{getattr(e, "problem", e)}') from None
+        return yaml_file.parse(text, source, LineLoader, deadline)
+    except YamlFileError as e:
+        raise ScenarioError(str(e)) from None
+
+
+def read(path: str) -> str:
+    """The text of a scenario file: a regular file within the size limit, UTF-8."""
+    try:
+        return yaml_file.read_text(path)
+    except YamlFileError as e:
+        if e.line:
+            raise ScenarioError(str(e)) from None
+        reason = e.reason[len('cannot read: '):] if e.reason.startswith('cannot read: ') \
+            else e.reason
+        raise ScenarioError(f'{path}: cannot read the scenario: {reason}') from None

@@ -12,12 +12,16 @@ Choices (docs/nvh.md): the scenario's values at its t = 0 are set before the Sim
 built (it starts at rest in their static equilibrium, like the offline driver); after the end
 the last values hold; setting ``scenario`` live starts the new file with its clock at the
 current simulation time ('' stops it, values hold); a user's change to a scripted parameter
-holds until the scenario next changes that parameter (its next update for a ramp).
+holds until the scenario next changes that parameter (its next update for a ramp).  A file set
+live is read on a worker thread and refused if it is not read within ``LIVE_WAIT_S``, so a
+slow or huge file never holds the executor longer than that.
 """
 
 from __future__ import annotations
 
 import json
+import threading
+import time
 from typing import Any, Dict, List, Optional, Tuple
 
 from rclpy.node import Node
@@ -31,6 +35,7 @@ from ...scenario.cursor import ScenarioCursor
 from ...scenario.errors import ScenarioError
 from ...scenario.files import resolve, shipped
 from ...scenario.format import Scenario
+from ...scenario.yaml_lines import read
 from .. import parameters
 
 PARAMETER = 'scenario'
@@ -38,18 +43,70 @@ WARN_THROTTLE_S = 5.0
 # A boundary counts as reached within this fraction of an RK4 step (Simulator.advance's own
 # rounding tolerance), plus the rounding of t itself.
 STEP_TOLERANCE = 1e-9
+# Reading and validating a file: at start-up the node waits for nothing else; live, the
+# parameter callback (and so the executor: services, /clock) waits at most LIVE_WAIT_S.
+STARTUP_TIMEOUT_S = 2.0
+LIVE_WAIT_S = 0.5
+_GRACE_S = 0.2              # for the reader to notice its own deadline and answer
 
 
-def load(value: str, params: GearParams) -> Tuple[Scenario, str, str]:
-    """(scenario, resolved path, file text); ScenarioError ('file:line: ...') if bad."""
+def load(value: str, params: GearParams,
+         deadline: Optional[float] = None) -> Tuple[Scenario, str, str]:
+    """(scenario, resolved path, file text); ScenarioError ('file:line: ...') if bad.  The
+    file is read within the reader's limits (regular file, size, nesting, no aliases) and
+    loading stops at ``deadline`` (``time.monotonic()``)."""
     path = resolve(value)
     try:
-        with open(path, 'r', encoding='utf-8') as f:
-            text = f.read()
-    except OSError as e:
-        raise ScenarioError(f'{path}: cannot read the scenario: {e.strerror} (a path, or one '
-                            f'of the shipped scenarios {shipped()})') from None
-    return Scenario.from_text(text, params, source=path), path, text
+        text = read(path)
+    except ScenarioError as e:
+        if str(e).startswith(f'{path}: cannot read the scenario: no such file'):
+            raise ScenarioError(f'{e} (a path, or one of the shipped scenarios '
+                                f'{shipped()})') from None
+        raise
+    return Scenario.from_text(text, params, source=path, deadline=deadline), path, text
+
+
+class _Reader:
+    """Loads a scenario on a worker thread and waits a bounded time for it.
+
+    Why: a set-parameters callback must answer synchronously, and while it runs the
+    single-threaded executor serves nothing else (no /clock, no services).  The worker has a
+    deadline of its own (the reader and the builder stop themselves), so it does not go on
+    using the CPU after a refusal; one blocked in the kernel (a hung network file system) is
+    abandoned, and no second read starts while it lives.
+    """
+
+    def __init__(self) -> None:
+        self._busy: Optional[threading.Thread] = None
+
+    def load(self, value: str, params: GearParams,
+             wait: float = LIVE_WAIT_S) -> Tuple[Scenario, str, str]:
+        if self._busy is not None and self._busy.is_alive():
+            raise ScenarioError(f'{value}: a previous scenario file is still being read; '
+                                'try again')
+        result: Dict[str, Any] = {}
+        done = threading.Event()
+        deadline = time.monotonic() + wait
+
+        def work() -> None:
+            try:
+                result['ok'] = load(value, params, deadline)
+            except ScenarioError as e:
+                result['error'] = e
+            except Exception as e:  # noqa: BLE001 - e.g. MemoryError: the file's fault
+                result['error'] = ScenarioError(f'{value}: cannot load the scenario: '
+                                                f'{type(e).__name__}: {e}')
+            finally:
+                done.set()
+
+        self._busy = threading.Thread(target=work, name='scenario-reader', daemon=True)
+        self._busy.start()
+        if not done.wait(wait + _GRACE_S):
+            raise ScenarioError(f'{resolve(value)}: not read within {wait:g} s (a slow file '
+                                'system?); the running scenario goes on')
+        if 'error' in result:
+            raise result['error']
+        return result['ok']
 
 
 def fault_names() -> Tuple[str, ...]:
@@ -95,9 +152,11 @@ class ScenarioDriver:
         self.rejected = 0               # ... refused by the node's validation
         self.last_rejection = ''
         self.unapplied: Tuple[str, ...] = ()
+        self._reader = _Reader()
         value = node.get_parameter(PARAMETER).value
         if value:
-            scenario, path, text = load(value, parameters.read(node, GearParams))
+            scenario, path, text = load(value, parameters.read(node, GearParams),
+                                        time.monotonic() + STARTUP_TIMEOUT_S)
             self._active = _Active(scenario, path, text, 0.0)
             start = self._applicable(self._active.cursor.start(), warn=True)
             if start:
@@ -117,7 +176,7 @@ class ScenarioDriver:
         if not value:
             return None
         sim = self._node.simulator
-        scenario, path, text = load(value, sim.params)
+        scenario, path, text = self._reader.load(value, sim.params)
         return _Active(scenario, path, text, sim.t)
 
     def commit(self, plan: Optional[_Active]) -> None:

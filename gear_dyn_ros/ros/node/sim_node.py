@@ -847,35 +847,54 @@ class _StopRequest:
 
     Why not rclpy's own handlers: they invalidate the context at once, so closing the
     recording afterwards could no longer log to /rosout, and an exception raised inside a
-    callback could interrupt a half-written chunk.
+    callback could interrupt a half-written chunk.  Until the spin loop starts (``starting``)
+    there is no chunk to protect: a signal then ends start-up at once (KeyboardInterrupt),
+    whatever it is reading or compiling.
     """
 
     def __init__(self) -> None:
         self.requested = False
+        self.starting = True
         signal.signal(signal.SIGINT, self._handle)
         signal.signal(signal.SIGTERM, self._handle)
 
     def _handle(self, signum: int, frame: Any) -> None:
         self.requested = True
+        if self.starting:
+            raise KeyboardInterrupt
 
 
 def main(args: Optional[List[str]] = None) -> None:
-    argv = with_default_params_file(sys.argv if args is None else args)
-    checked = startup.check(argv, _node_name(argv), SETTINGS, ('use_sim_time',))
+    stop = _StopRequest()               # first: a signal during start-up ends it at once
+    try:
+        argv = with_default_params_file(sys.argv if args is None else args)
+        checked = startup.check(argv, _node_name(argv), SETTINGS, ('use_sim_time',))
+    except KeyboardInterrupt:
+        return
     if checked.errors:
+        stop.starting = False           # from here on a signal cannot change the outcome
         for reason in checked.errors:
             print(f'gear_dyn: bad parameters: {reason}', file=sys.stderr)
         sys.exit(2)
-    stop = _StopRequest()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except KeyboardInterrupt:
+        return
+    except RCLError as exc:             # what rcl refuses beyond the start-up check
+        stop.starting = False
+        print(f'gear_dyn: bad parameters: {exc}'.replace('\n', ' '), file=sys.stderr)
+        sys.exit(2)
     node = None
     try:
         node = SimNode()
+        for warning in checked.warnings:
+            node.get_logger().warn(warning)
         if checked.unknown:
             node.get_logger().warn('unknown parameter(s) ignored: ' + ', '.join(
                 f'{name} (from {checked.sources[name]})' for name in sorted(checked.unknown)))
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        stop.starting = False
         while not stop.requested and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -884,9 +903,11 @@ def main(args: Optional[List[str]] = None) -> None:
         if rclpy.ok() and not stop.requested:
             raise
     except (ValueError, ParameterException) as exc:
+        stop.starting = False
         print(f'gear_dyn: bad parameters: {exc}', file=sys.stderr)
         sys.exit(2)
     finally:
+        stop.starting = False
         if node is not None:
             node.destroy_node()      # finishes the recording while /rosout still works
         rclpy.try_shutdown()

@@ -1,33 +1,35 @@
 """Start-up checks of the node's command line: parameter files and ``-p`` overrides.
 
 Why: rcl and rclpy accept a parameter file they cannot use in surprising ways.  A missing,
-malformed or directory file ends in an RCLError traceback; an override of the wrong ROS type
-(``steps_per_period: 512.0`` for an integer) and a misspelt name are silently ignored, so the
-node runs with values the user did not ask for.  Here every override is checked against the
-parameter specifications *before* rclpy starts, the same way a live change is checked.
+malformed or directory file ends in an RCLError traceback, a FIFO blocks rcl for ever; an
+override of the wrong ROS type (``steps_per_period: 512.0`` for an integer) and a misspelt
+name are silently ignored, so the node runs with values the user did not ask for.  Here every
+file is read first within the limits of :mod:`gear_dyn_ros.model.yaml_file`, the overrides
+are merged as rcl merges them (:class:`~gear_dyn_ros.model.params_file.RosParams`), and the
+value each parameter will get is checked against its specification *before* rclpy starts,
+the same way a live change is checked.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import fnmatch
-import os
-from typing import Any, Dict, List, Sequence, Tuple
-
-import yaml
+import time
+from typing import Any, Dict, List, Sequence
 
 from ...model import spec
-from ...model.params_file import load_yaml
+from ...model.params_file import load_yaml, matches, RosParams
+from ...model.yaml_file import READ_TIMEOUT_S, YamlFileError
 
 
 @dataclass
 class Overrides:
     """What the command line asks for, and what is wrong with it."""
 
-    values: Dict[str, Any] = field(default_factory=dict)     # name -> value (last one wins)
+    values: Dict[str, Any] = field(default_factory=dict)     # name -> the value the node gets
     sources: Dict[str, str] = field(default_factory=dict)    # name -> where it was given
     errors: List[str] = field(default_factory=list)          # fatal: exit 2
     unknown: List[str] = field(default_factory=list)         # names no spec knows: warn
+    warnings: List[str] = field(default_factory=list)        # sections ignored, values shadowed
 
 
 def ros_arguments(argv: Sequence[str]) -> List[str]:
@@ -44,77 +46,71 @@ def ros_arguments(argv: Sequence[str]) -> List[str]:
     return out
 
 
-def _matches(key: str, node_name: str) -> bool:
-    """Does a parameter-file section key (``/**``, ``gear_dyn``, ``/ns/gear_dyn``) apply?"""
-    full = '/' + node_name
-    key = key if key.startswith('/') else '/' + key
-    return key in ('/**', '/*', full) or fnmatch.fnmatchcase(full, key.replace('**', '*'))
-
-
-def read_params_file(path: str, node_name: str) -> Tuple[Dict[str, Any], List[str]]:
-    """(values for ``node_name``, errors) of one ROS parameter file."""
-    if not os.path.exists(path):
-        return {}, [f'parameter file {path}: no such file']
-    if os.path.isdir(path):
-        return {}, [f'parameter file {path}: is a directory, not a YAML file']
+def _rule(table: RosParams, text: str, index: int, errors: List[str]) -> None:
+    """One ``-p [node:]name:=value`` rule, stored under rcl's node name for it."""
+    name, sep, raw = text.partition(':=')
+    if not sep:
+        errors.append(f'-p {text}: expected NAME:=VALUE')
+        return
+    node = '/**'
+    if ':' in name:                              # node-prefixed: gear_dyn:omega_h
+        node, _, name = name.rpartition(':')
     try:
-        with open(path, 'r', encoding='utf-8') as stream:
-            doc = load_yaml(stream)
-    except (OSError, UnicodeDecodeError) as exc:
-        return {}, [f'parameter file {path}: cannot read: {exc}']
-    except yaml.YAMLError as exc:
-        return {}, [f'parameter file {path}: not valid YAML: {exc}'.replace('\n', ' ')]
-    if not isinstance(doc, dict):
-        return {}, [f'parameter file {path}: expected "<node>: ros__parameters: {{...}}" '
-                    f'at the top, got {type(doc).__name__}']
-    values: Dict[str, Any] = {}
-    errors: List[str] = []
-    for key, section in doc.items():
-        if not _matches(str(key), node_name):
-            continue
-        params = section.get('ros__parameters') if isinstance(section, dict) else None
-        if not isinstance(params, dict):
-            errors.append(f'parameter file {path}: section {key!r} has no ros__parameters '
-                          'mapping')
-            continue
-        values.update(params)
-    return values, errors
+        value = load_yaml(raw, f'-p {text}')
+    except YamlFileError:
+        value = raw
+    table.add(node, name, value, f'-p {text}', (index, 0))
 
 
-def collect(argv: Sequence[str], node_name: str) -> Overrides:
-    """Every parameter override on the command line, in the order rcl applies them."""
-    out = Overrides()
+def _read(argv: Sequence[str], errors: List[str]) -> RosParams:
+    """rcl's table of every --params-file and -p rule, in command-line order."""
+    table = RosParams()
     args = ros_arguments(argv)
+    deadline = time.monotonic() + READ_TIMEOUT_S         # for all files together
     i = 0
     while i < len(args):
-        arg = args[i]
-        if arg == '--params-file' and i + 1 < len(args):
-            values, errors = read_params_file(args[i + 1], node_name)
-            out.errors += errors
-            for name, value in values.items():
-                out.values[name] = value
-                out.sources[name] = args[i + 1]
-            i += 2
-            continue
-        if arg in ('-p', '--param') and i + 1 < len(args):
-            text = args[i + 1]
-            name, sep, raw = text.partition(':=')
-            if not sep:
-                out.errors.append(f'-p {text}: expected NAME:=VALUE')
-            else:
-                if ':' in name:                  # node-prefixed: gear_dyn:omega_h
-                    node, _, name = name.rpartition(':')
-                    if node.lstrip('/') != node_name:
-                        i += 2
-                        continue
+        if args[i] in ('--params-file', '-p', '--param') and i + 1 < len(args):
+            if args[i] == '--params-file':
                 try:
-                    out.values[name] = load_yaml(raw)
-                except yaml.YAMLError:
-                    out.values[name] = raw
-                out.sources[name] = f'-p {text}'
+                    table.add_file(args[i + 1], i, deadline)
+                except YamlFileError as exc:
+                    errors.append(f'parameter file {exc}')
+            else:
+                _rule(table, args[i + 1], i, errors)
             i += 2
             continue
         i += 1
+    return table
+
+
+def _warnings(table: RosParams, node_name: str) -> List[str]:
+    """Sections no node of this name reads, and values given later that an earlier-placed
+    section overrides (rcl's order, :class:`~gear_dyn_ros.model.params_file.RosParams`)."""
+    out = []
+    seen = set()
+    for node, path in table.sections:
+        if not matches(node, node_name) and (node, path) not in seen:
+            seen.add((node, path))
+            out.append(f'parameter file {path}: section {node!r} is not for this node '
+                       f'(/{node_name}): ignored')
+    for name, given in table.assignments(node_name).items():
+        winner = given[-1]
+        later = [a for a in given[:-1] if a.order > winner.order and a.value != winner.value]
+        if later:
+            out.append(f'{name}: {later[-1].value!r} (from {later[-1].source}) is overridden '
+                       f'by {winner.value!r} (from {winner.source}): rcl applies the sections '
+                       'of all parameter files in the order their node names first appear')
+    return out
+
+
+def collect(argv: Sequence[str], node_name: str) -> Overrides:
+    """Every parameter override on the command line: the values the node will get."""
+    out = Overrides()
+    table = _read(argv, out.errors)
+    for name, given in table.assignments(node_name).items():
+        out.values[name] = given[-1].value
+        out.sources[name] = given[-1].source
+    out.warnings = _warnings(table, node_name)
     return out
 
 
