@@ -36,7 +36,7 @@ DEFAULT_UPDATE_INTERVAL = 1e-3
 # 8 bytes each and every value evaluation walks all additive terms.
 MIN_UPDATE_INTERVAL = 1e-4            # s
 MAX_RANDOM_KNOTS = 1_000_000          # over all random entries together (8 MB)
-MAX_TERMS = 100                       # sine and random entries together
+MAX_TERMS = 32                        # sine and random entries together
 
 
 class Builder:

@@ -111,10 +111,10 @@ def cost_bombs(draw) -> Case:
         rows = ''.join(entry.format(i) for i in range(n))
         return 'cost', ('duration: 1e4\nupdate_interval: 1e-4\ntimeline:\n  load_torque:\n'
                         + rows).encode(), 5
-    n = draw(st.integers(101, 400))
+    n = draw(st.integers(33, 400))
     rows = ''.join(f'    - {{t: 0, sine: {{amplitude: 0.01, frequency: {1 + i % 40}}}}}\n'
                    for i in range(n))
-    return 'cost', ('duration: 10\ntimeline:\n  load_torque:\n' + rows).encode(), 4 + 100
+    return 'cost', ('duration: 10\ntimeline:\n  load_torque:\n' + rows).encode(), 4 + 32
 
 
 def contents(head: str) -> st.SearchStrategy:

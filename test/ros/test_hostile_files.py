@@ -232,3 +232,22 @@ def test_what_rcl_refuses_is_refused_before_rcl_sees_it(tmp_path, text, line, wo
     assert words in out.errors[0], out.errors
     with pytest.raises(RCLError):
         _rclpy_values(['--params-file', str(path)], ['a'])
+
+
+@pytest.mark.parametrize('args, expected', [
+    (['--params-file', '{a}'], 1.4),
+    (['-p', 'omega_h:=1.6', '--params-file', '{a}'], 1.6),
+    (['--params-file', '{b}'], 1.2),
+    (['-p', 'omega_h:=1.6', '-p', 'gear_dyn:omega_h:=1.8'], 1.6),
+])
+def test_the_precedence_table_of_node_md_holds(tmp_path, args, expected):
+    """docs/node.md "Which value wins", with the shipped file in front as the node puts it."""
+    from gear_dyn_ros.ros.node.sim_node import with_default_params_file
+    a, b = tmp_path / 'a.yaml', tmp_path / 'b.yaml'
+    a.write_text('gear_dyn:\n  ros__parameters:\n    omega_h: 1.4\n')
+    b.write_text('/**:\n  ros__parameters:\n    omega_h: 1.2\n'
+                 'gear_dyn:\n  ros__parameters:\n    omega_h: 1.8\n')
+    argv = with_default_params_file(['sim', '--ros-args'] +
+                                    [x.format(a=a, b=b) for x in args])
+    assert startup.collect(argv, 'gear_dyn').values['omega_h'] == expected
+    assert _rclpy_values(argv[2:], ['omega_h'])['omega_h'] == expected

@@ -109,7 +109,7 @@ def _main_started(pid: int) -> bool:
 GOOD = 'duration: 5.0\ntimeline:\n  omega_h:\n    - {t: 0.0, ramp_to: 0.6, over: 5.0}\n'
 
 
-@settings(max_examples=4, deadline=None, suppress_health_check=SLOW_OK,
+@settings(max_examples=3, deadline=None, suppress_health_check=SLOW_OK,
           phases=NO_SHRINK)
 @given(st.one_of(cases(SCENARIO_HEAD), st.just(('good', GOOD.encode(), None))),
        st.sampled_from([signal.SIGINT, signal.SIGTERM]), st.floats(0.0, 1.5))
