@@ -70,6 +70,9 @@ class RosParams:
     def add_file(self, path: str, index: int, deadline: Optional[float] = None) -> None:
         """Every section of one parameter file; YamlFileError naming ``file:line``."""
         doc, _ = yaml_file.load_file(path, deadline=deadline)
+        if doc is None:
+            raise yaml_file.YamlFileError(path, 1, 'empty: expected "<node>: ros__parameters: '
+                                          '{...}"')
         if not isinstance(doc, dict):
             raise yaml_file.YamlFileError(path, 1, 'expected "<node>: ros__parameters: '
                                           f'{{...}}" at the top, got {_kind(doc)}')
