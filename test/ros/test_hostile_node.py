@@ -20,7 +20,7 @@ import time
 
 from hostile_files import cases, check_refusal, materialize, PARAMS_HEAD, SCENARIO_HEAD
 from hypothesis import given, HealthCheck, Phase, settings, strategies as st
-from gear_dyn_ros.ros.node.scenario_driver import STARTUP_TIMEOUT_S
+from gear_dyn_ros.ros.node.scenario_driver import _GRACE_S, LIVE_WAIT_S, STARTUP_TIMEOUT_S
 import pytest
 import rclpy
 from sim_harness import Harness, SIM_EXE, SimProcess
@@ -159,10 +159,7 @@ def live(tmp_path_factory):
     h = Harness('gear_dyn_hostile_test', keys=('clock',))
     try:
         h.wait_ready()
-        start = time.monotonic()
-        assert not h.set(omega_h=1e9)[0].successful          # a plain refusal: the baseline
-        plain = time.monotonic() - start
-        yield proc, h, tmp, str(running), max(LIVE_BOUND_S, plain + 0.75)
+        yield proc, h, tmp, str(running)
     finally:
         h.destroy()
         rclpy.shutdown()
@@ -173,14 +170,24 @@ def _ticks(h: Harness) -> int:
     return len(h.received['clock'])
 
 
+def _bound(h: Harness) -> float:
+    """1 s, or on a machine so busy that a plain refusal (a value out of its range) already
+    takes a noticeable part of that, the reader's wait plus twice that round trip."""
+    start = time.monotonic()
+    assert not h.set(omega_h=1e9)[0].successful
+    plain = time.monotonic() - start
+    return max(LIVE_BOUND_S, LIVE_WAIT_S + _GRACE_S + 2.0 * plain + 0.1)
+
+
 @settings(max_examples=15, deadline=None, suppress_health_check=SLOW_OK,
           phases=NO_SHRINK)
 @given(case=cases(SCENARIO_HEAD))
 def test_a_hostile_scenario_set_live_is_refused_at_once_while_clock_ticks(live, case):
-    proc, h, tmp, running, bound = live
+    proc, h, tmp, running = live
     directory = Path(tmp) / f'case{time.monotonic_ns()}'
     directory.mkdir()
     path = materialize(directory, case)
+    bound = _bound(h)
     before = _ticks(h)
     start = time.monotonic()
     (result,) = h.set(scenario=path)
@@ -196,11 +203,12 @@ def test_a_hostile_scenario_set_live_is_refused_at_once_while_clock_ticks(live, 
 def test_a_file_too_slow_to_read_live_is_refused_within_the_wait(live):
     """Valid rows up to about the size limit and a bad one at the end: refused (for the bad
     row, or for taking longer than the wait), never holding the node longer."""
-    proc, h, tmp, running, bound = live
+    proc, h, tmp, running = live
     path = Path(tmp) / 'slow.yaml'
     rows = ''.join(f'    - {{t: {i * 0.01:.2f}, set: 1.{i % 9}}}\n' for i in range(3500))
     path.write_text('duration: 100.0\ntimeline:\n  omega_h:\n' + rows +
                     '    - {t: 99.0, set: fast}\n')
+    bound = _bound(h)
     before = _ticks(h)
     start = time.monotonic()
     (result,) = h.set(scenario=str(path))

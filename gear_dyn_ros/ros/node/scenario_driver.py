@@ -102,8 +102,9 @@ class _Reader:
         self._busy = threading.Thread(target=work, name='scenario-reader', daemon=True)
         self._busy.start()
         if not done.wait(wait + _GRACE_S):
-            raise ScenarioError(f'{resolve(value)}: not read within {wait:g} s (a slow file '
-                                'system?); the running scenario goes on')
+            raise ScenarioError(f'{resolve(value)}: not read within {wait:g} s (too large or '
+                                'too complex to load live, or a slow file system); the running '
+                                'scenario goes on')
         if 'error' in result:
             raise result['error']
         return result['ok']
