@@ -255,8 +255,8 @@ class BoundedLoader(Composer, _EventParser, SafeConstructor, RosResolver):
         self._composed += 1
         if self.deadline is not None and self._composed % _CHECK_EVERY == 0 \
                 and time.monotonic() > self.deadline:
-            raise self.fail(event.start_mark, 'reading took too long (the file is too large '
-                            'or too complex)')
+            raise self.fail(event.start_mark, 'reading stopped here: it took too long (the '
+                            'file is too large or too complex)')
         nested = isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent))
         if nested:
             self._depth += 1

@@ -332,8 +332,8 @@ class Builder:
     def in_time(self, line: int) -> None:
         """Refuse once the deadline has passed (a live load must not hold the node)."""
         if self.deadline is not None and time.monotonic() > self.deadline:
-            raise self.fail(line, 'reading took too long (the file is too large or too '
-                            'complex)')
+            raise self.fail(line, 'reading stopped here: it took too long (the file is too '
+                            'large or too complex)')
 
     def only(self, body: LineMap, keys: Sequence[str], name: str, what: str) -> None:
         for key in body:

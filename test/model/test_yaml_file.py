@@ -82,7 +82,7 @@ def test_aliases_are_refused_at_their_line_and_anchors_alone_are_read():
 def test_a_deadline_stops_composing():
     text = 'a: [' + ', '.join(['1'] * 5000) + ']\n'
     _refused_at = time.monotonic() - 1.0
-    with pytest.raises(YamlFileError, match='reading took too long'):
+    with pytest.raises(YamlFileError, match='reading stopped here: it took too long'):
         parse(text, 'f.yaml', deadline=_refused_at)
     assert len(parse(text, 'f.yaml', deadline=time.monotonic() + 60.0)['a']) == 5000
 

@@ -70,7 +70,7 @@ def test_a_live_load_that_takes_too_long_is_refused_within_its_wait(tmp_path):
     start = time.monotonic()
     with pytest.raises(ScenarioError) as err:
         reader.load(str(path), GearParams(), wait=0.05)
-    assert time.monotonic() - start < 0.05 + scenario_driver._GRACE_S + 0.5
+    assert time.monotonic() - start < 0.05 + 0.5
     assert str(err.value).startswith(f'{path}:'), err.value
     # the worker stops at its own deadline: the next read is not refused as 'still reading'
     deadline = time.monotonic() + 5.0

@@ -20,7 +20,7 @@ import time
 
 from hostile_files import cases, check_refusal, materialize, PARAMS_HEAD, SCENARIO_HEAD
 from hypothesis import given, HealthCheck, Phase, settings, strategies as st
-from gear_dyn_ros.ros.node.scenario_driver import _GRACE_S, LIVE_WAIT_S, STARTUP_TIMEOUT_S
+from gear_dyn_ros.ros.node.scenario_driver import LIVE_WAIT_S, STARTUP_TIMEOUT_S
 import pytest
 import rclpy
 from sim_harness import Harness, SIM_EXE, SimProcess
@@ -172,11 +172,11 @@ def _ticks(h: Harness) -> int:
 
 def _bound(h: Harness) -> float:
     """1 s, or on a machine so busy that a plain refusal (a value out of its range) already
-    takes a noticeable part of that, the reader's wait plus twice that round trip."""
+    takes a noticeable part of that, the reader's wait plus three times that round trip."""
     start = time.monotonic()
     assert not h.set(omega_h=1e9)[0].successful
     plain = time.monotonic() - start
-    return max(LIVE_BOUND_S, LIVE_WAIT_S + _GRACE_S + 2.0 * plain + 0.1)
+    return max(LIVE_BOUND_S, LIVE_WAIT_S + 3.0 * plain + 0.25)
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=SLOW_OK,

@@ -44,10 +44,11 @@ WARN_THROTTLE_S = 5.0
 # rounding tolerance), plus the rounding of t itself.
 STEP_TOLERANCE = 1e-9
 # Reading and validating a file: at start-up the node waits for nothing else; live, the
-# parameter callback (and so the executor: services, /clock) waits at most LIVE_WAIT_S.
+# parameter callback (and so the executor: services, /clock) waits at most LIVE_WAIT_S, and
+# the reader gives up _GRACE_S before that, so that its own refusal is the usual answer.
 STARTUP_TIMEOUT_S = 2.0
 LIVE_WAIT_S = 0.5
-_GRACE_S = 0.2              # for the reader to notice its own deadline and answer
+_GRACE_S = 0.1
 
 
 def load(value: str, params: GearParams,
@@ -86,7 +87,8 @@ class _Reader:
                                 'try again')
         result: Dict[str, Any] = {}
         done = threading.Event()
-        deadline = time.monotonic() + wait
+        start = time.monotonic()
+        deadline = start + max(0.0, wait - _GRACE_S)
 
         def work() -> None:
             try:
@@ -101,7 +103,7 @@ class _Reader:
 
         self._busy = threading.Thread(target=work, name='scenario-reader', daemon=True)
         self._busy.start()
-        if not done.wait(wait + _GRACE_S):
+        if not done.wait(max(0.0, start + wait - time.monotonic())):
             raise ScenarioError(f'{resolve(value)}: not read within {wait:g} s (too large or '
                                 'too complex to load live, or a slow file system); the running '
                                 'scenario goes on')
