@@ -36,7 +36,7 @@ EXIT_INTERRUPTED = 130
 # (module, class) of each room's error root; the generic bad-input errors come on top.
 ROOTS: Tuple[Tuple[str, str], ...] = (
     ('gear_dyn_ros.model.errors', 'ParameterError'),
-    ('gear_dyn_ros.scenario.format', 'ScenarioError'),
+    ('gear_dyn_ros.scenario.errors', 'ScenarioError'),
     ('gear_dyn_ros.recording.errors', 'RecordingError'),
     ('gear_dyn_ros.analysis.errors', 'AnalysisError'),
     ('yaml', 'YAMLError'),
