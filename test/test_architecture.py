@@ -56,9 +56,7 @@ KNOWN_ARROWS: FrozenSet[Tuple[str, str]] = frozenset()
 # (ros/node, recording, scenario, ros/encoders, ros/foxglove).  Not a design decision, so not in
 # docs/design.md: the lead clears each entry after merging the cut; an entry that is no longer
 # over 400 lines fails, so the list cannot go stale.
-KNOWN_LONG = frozenset({
-    'gear_dyn_ros/scenario/format.py',
-})
+KNOWN_LONG: frozenset = frozenset()
 
 
 class Module:
