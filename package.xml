@@ -24,6 +24,8 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <!-- the message type descriptions the zero-padding encoder walks -->
+  <exec_depend>rosidl_parser</exec_depend>
   <!-- /tf_static (the sensors' frames) goes to DDS only where tf2_msgs is installed -->
   <exec_depend>tf2_msgs</exec_depend>
   <!-- launch/gear_dyn.launch.xml (ros2 launch) -->

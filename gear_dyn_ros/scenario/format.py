@@ -50,7 +50,10 @@ import numpy as np
 from ..model.params import GearParams
 from .build import Builder, RESERVED_FAULTS
 from .channel import Channel
+from .errors import ScenarioError
 from .yaml_lines import read
+
+__all__ = ['Scenario', 'ScenarioError']
 
 LOAD_TIMEOUT_S = 3.0        # reading and validating one file, unless the caller says otherwise
 

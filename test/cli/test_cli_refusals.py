@@ -53,7 +53,7 @@ CASES = [
     ('replay', ['{fixture}', '--clock-rate', 'inf'], '--clock-rate'),
     ('describe', ['-p', 'omega_h:=50.0'], 'omega_h: 50'),
     ('describe', ['-p', 'omega_h'], 'name:=value'),
-    ('describe', ['--params-file', '{blocked}'], 'Not a directory'),
+    ('describe', ['--params-file', '{blocked}'], 'not a directory'),
     ('scenario', ['{blocked}'], 'cannot read the scenario'),
     ('reproduce', ['--quick', '--out', '{blocked}'], 'cannot write in --out'),
 ]

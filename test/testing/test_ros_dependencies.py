@@ -27,7 +27,7 @@ JAZZY_PACKAGES = {
     'rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'diagnostic_msgs', 'rosgraph_msgs',
     'rcl_interfaces', 'trajectory_msgs', 'std_srvs', 'builtin_interfaces',
     'ament_index_python', 'tf2_msgs', 'ros2launch', 'launch_xml', 'launch_ros',
-    'ament_flake8',
+    'ament_flake8', 'rosidl_parser',
 }
 # requirements.txt name -> the rosdep key that provides it on a ROS machine
 KEY_OF = {'numpy': 'python3-numpy', 'numba': 'python3-numba', 'pyyaml': 'python3-yaml',
@@ -44,7 +44,8 @@ MODULE_SOURCE = {
     'pytest': 'pytest',     # gear_dyn_ros.testing, loaded by pytest only (test_depend)
 }
 ROS_MODULES = {'rclpy', 'rcl_interfaces', 'rosgraph_msgs', 'std_msgs', 'std_srvs',
-               'diagnostic_msgs', 'tf2_msgs', 'ament_index_python'}
+               'diagnostic_msgs', 'tf2_msgs', 'ament_index_python',
+               'rosidl_parser'}
 
 
 def requirements(name: str):
