@@ -242,7 +242,7 @@ def test_what_rcl_refuses_is_refused_before_rcl_sees_it(tmp_path, text, line, wo
 ])
 def test_the_precedence_table_of_node_md_holds(tmp_path, args, expected):
     """docs/node.md "Which value wins", with the shipped file in front as the node puts it."""
-    from gear_dyn_ros.ros.node.sim_node import with_default_params_file
+    from gear_dyn_ros.cli.sim import with_default_params_file
     a, b = tmp_path / 'a.yaml', tmp_path / 'b.yaml'
     a.write_text('gear_dyn:\n  ros__parameters:\n    omega_h: 1.4\n')
     b.write_text('/**:\n  ros__parameters:\n    omega_h: 1.2\n'
