@@ -12,6 +12,7 @@ from gear_dyn_ros.cli.common import (error_roots, exits_2, float_in, int_in, loa
                                      Parser)
 from gear_dyn_ros.model.errors import ParameterError
 from gear_dyn_ros.model.params import GearParams
+from gear_dyn_ros.model.yaml_file import YamlFileError
 from gear_dyn_ros.recording.errors import RecordingError
 from gear_dyn_ros.recording.reader import McapReadError
 from gear_dyn_ros.scenario.format import ScenarioError
@@ -45,12 +46,19 @@ def test_an_oserror_names_its_file(capsys):
 def test_a_multi_line_yaml_error_becomes_one_line(tmp_path, capsys):
     bad = tmp_path / 'p.yaml'
     bad.write_text('gear_dyn:\n  ros__parameters: [\n')
-    with pytest.raises(yaml.YAMLError) as info:
+    # the bounded parameter-file reader answers with one line naming file:line ...
+    with pytest.raises(YamlFileError) as info:
         load_params(argparse.Namespace(params_file=str(bad), set=[]))
-    assert '\n' in str(info.value)
+    assert f'{bad}:' in str(info.value) and '\n' not in str(info.value)
     assert _raising(info.value)() == 2
     err = capsys.readouterr().err
     assert err.count('\n') == 1 and 'p.yaml' in err
+    # ... and a raw, multi-line YAMLError from anywhere else is cut to one line too
+    with pytest.raises(yaml.YAMLError) as raw:
+        yaml.safe_load('gear_dyn:\n  ros__parameters: [\n')
+    assert '\n' in str(raw.value)
+    assert _raising(raw.value)() == 2
+    assert capsys.readouterr().err.count('\n') == 1
 
 
 def test_the_roots_subclass_what_callers_caught_before():
