@@ -1,4 +1,4 @@
-"""Which container for the lossless full-rate block?  Evidence for docs/stream.md.
+"""Which container for the lossless full-rate block?  Evidence for docs/explanation/stream.md.
 
     eval "$(./run env)"; python bench/bench_containers.py [--sim-seconds 1] [--repeat 3]
 

@@ -125,7 +125,7 @@ def pytest_xdist_auto_num_workers(config):
     cpus = cpus or 1
     # One worker more than CPUs: about a third of the suite's wall time is waiting (node
     # start-ups, DDS discovery, real-time runs, 1 Hz diagnostics), which the extra worker fills
-    # (2 CPUs: 137 s on 2 workers, 110-118 s on 3; docs/testing.md).
+    # (2 CPUs: 137 s on 2 workers, 110-118 s on 3; docs/explanation/testing.md).
     return min(cpus + 1, MAX_WORKERS) if cpus > 1 else 0
 
 

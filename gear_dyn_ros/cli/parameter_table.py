@@ -19,7 +19,7 @@ SECTIONS: Sequence[Tuple[str, Any, str]] = (
     ('Node', NodeSettings, 'Rates and pacing of the `gear_dyn` node.'),
     ('Recording', RecordingSettings, 'In-process MCAP recording.'),
     ('Foxglove', FoxgloveParameters, 'The in-process Foxglove WebSocket server '
-     '(docs/foxglove.md).'),
+     '(docs/howto/foxglove.md).'),
 )
 
 

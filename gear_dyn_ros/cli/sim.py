@@ -4,8 +4,8 @@ The shipped config/gear_params.yaml goes in front of the command line, so later
 ``--params-file``s and ``-p`` override it.  Every override is checked against the parameter
 specifications before rclpy starts (ros/node/startup.py): a bad one is one line and exit 2.
 
-Signals (docs/node.md): SIGINT, SIGTERM, SIGHUP, SIGUSR1, SIGUSR2 and SIGQUIT all end the node
-in order, with one log line naming the signal, and a running recording is closed with its
+Signals (docs/reference/node.md): SIGINT, SIGTERM, SIGHUP, SIGUSR1, SIGUSR2 and SIGQUIT all end the
+node in order, with one log line naming the signal, and a running recording is closed with its
 summary and index.  SIGQUIT first writes every thread's Python stack to stderr (faulthandler,
 at once, even while the main thread is stuck), so a hung node shows where it hangs.  A SIGHUP
 that the parent ignores (``nohup``) stays ignored.

@@ -4,8 +4,8 @@ Plain data, no import of the package, so the node, the recorder, the reader, the
 and the analysis all agree on one definition.  Topic names starting with ``~/`` are node-relative
 (``~/samples`` of node ``gear_dyn`` is ``/gear_dyn/samples``).
 
-Message layouts (every stamp is simulation time t = tau / omega_n; docs/stream.md has the
-fields and units).  Every batched topic sends ONE message per integration chunk, empty ones
+Message layouts (every stamp is simulation time t = tau / omega_n; docs/explanation/stream.md has
+the fields and units).  Every batched topic sends ONE message per integration chunk, empty ones
 included, all stamped with the chunk's start time (complete stamp sequences, ExactTime sync):
 
 * ``~/samples`` sensor_msgs/PointCloud2, the lossless full-rate block (layouts.BLOCK_FIELDS:
@@ -20,8 +20,8 @@ included, all stamped with the chunk's start time (complete stamp sequences, Exa
 * ``~/daq`` PointCloud2 of the anti-aliased DAQ samples at daq_rate, all channels of the one
   synchronous acquisition in one record per sample (layouts.daq_fields: float64 t [s], then
   float32 pinion_accel_x..z, gear_accel_x..z [m/s^2] and mesh_force [N]), frame
-  FRAME_GEAR_PAIR (the sensors' frames are in /tf_static; docs/stream.md section 13 says why
-  one cloud and not one per sensor).
+  FRAME_GEAR_PAIR (the sensors' frames are in /tf_static; docs/explanation/stream.md section 13
+  says why one cloud and not one per sensor).
 * ``~/mesh_state`` sensor_msgs/JointState at live_rate (anti-alias decimated): name ['mesh'],
   position [delta m], velocity [delta_dot m/s], effort [F_n N].
 * ``~/mesh_force`` geometry_msgs/WrenchStamped at live_rate: force on the gear [N].
@@ -65,7 +65,7 @@ TF_MESSAGE_TYPE = 'tf2_msgs/msg/TFMessage'
 # at the highest rate the declared parameter ranges allow at real time (the bounds below are
 # those of ros/settings.NodeSettings): one cloud per chunk at the shortest chunk_duration,
 # live_rate and clock_rate at their maxima.  Above real time (real_time_factor r > 1) the
-# window is HISTORY_S / r of wall time.  docs/robustness.md has the memory this costs.
+# window is HISTORY_S / r of wall time.  docs/explanation/robustness.md has the memory this costs.
 HISTORY_S = 2.0
 MIN_CHUNK_DURATION = 1.0e-3     # [s] the node's timer ticks at most every 1 ms
 MAX_LIVE_RATE = 3200.0          # [Hz] the largest live_rate the node sustains (benchmarks.md)

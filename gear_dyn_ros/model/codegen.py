@@ -14,7 +14,7 @@
   numba still targets the host CPU).  Strict IEEE arithmetic is the same at any width, so the
   lanes stay bit-identical to the scalar kernel.
 
-Measurements: docs/scale.md (2026-12-15).
+Measurements: docs/explanation/scale.md (2026-12-15).
 """
 
 from numba import types

@@ -106,7 +106,7 @@ class NodeSettings:
     status_period: float = param(5.0, 's', 'wall time between console status lines (INFO: '
                                  '--log-level warn silences them); 0 = off', lo=0.0, hi=3600.0)
     scenario: str = param('', '', "scenario YAML scripting parameters over simulation time "
-                          "(docs/nvh.md): a path, or a file name in the installed "
+                          "(docs/reference/nvh.md): a path, or a file name in the installed "
                           "share/gear_dyn_ros/config/scenarios ('run_up.yaml'); '' = none. "
                           "Setting it live starts that scenario at the current simulation "
                           "time; '' stops it (the values hold)")
@@ -204,7 +204,7 @@ class RecordingSettings:
 
 @dataclass(frozen=True)
 class FoxgloveParameters:
-    """The in-process Foxglove WebSocket server (docs/foxglove.md)."""
+    """The in-process Foxglove WebSocket server (docs/howto/foxglove.md)."""
 
     foxglove_port: int = param(0, '', 'TCP port of the Foxglove WebSocket server; 0 = off',
                                lo=0, hi=65535, note='below 1024 needs root')

@@ -31,8 +31,8 @@ BASE_KINDS = ('set', 'ramp_to', 'rate', 'rate_per_hour')
 ADD_KINDS = ('sine', 'random')
 ENTRY_KEYS = {'t', 'until', 'over'} | set(BASE_KINDS) | set(ADD_KINDS)
 DEFAULT_UPDATE_INTERVAL = 1e-3
-# What one scenario may cost (docs/nvh.md "Limits").  Every boundary of the update grid costs
-# the node a parameter set (about 0.5 ms), so the grid is at most 10 kHz; random knots are
+# What one scenario may cost (docs/reference/nvh.md "Limits").  Every boundary of the update grid
+# costs the node a parameter set (about 0.5 ms), so the grid is at most 10 kHz; random knots are
 # 8 bytes each and every value evaluation walks all additive terms.
 MIN_UPDATE_INTERVAL = 1e-4            # s
 MAX_RANDOM_KNOTS = 1_000_000          # over all random entries together (8 MB)

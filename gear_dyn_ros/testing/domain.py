@@ -22,7 +22,7 @@ from typing import Dict, Iterable, Mapping, Optional
 # Domain ids Fast DDS can use on Linux without port clashes (REP 2000 / ROS 2 docs).
 DOMAIN_IDS = tuple(range(1, 102)) + tuple(range(215, 233))
 # Set in a child's environment unless the caller's environment says otherwise: DDS stays on
-# this machine (docs/node.md, "DDS discovery").
+# this machine (docs/reference/node.md, "DDS discovery").
 LOOPBACK = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_STATIC_PEERS': '127.0.0.1'}
 
 

@@ -48,7 +48,7 @@ def test_crack_sidebands_rise_above_the_healthy_run_and_grow_with_severity():
 @pytest.mark.parametrize('seed', [1, 2])
 def test_crack_fm4_grows_with_severity_and_the_difference_signal_points_at_the_tooth(seed):
     """omega_h = 0.5, with sensor-like white noise of 10 % of the healthy channel's RMS (a
-    noiseless healthy TSA has no difference signal to speak of: docs/nvh.md).  Measured
+    noiseless healthy TSA has no difference signal to speak of: docs/reference/nvh.md).  Measured
     (seed 1): FM4 3.07, 4.34 (s = 0.1), 6.09, 6.69, 7.12 (s = 0.5); noiseless 2.57, 7.26 ...
     7.33.  The peak of |d| sits at index 184-186 of 256, inside tooth 5's sector [160, 192)."""
     fm4, noise_std = [], None

@@ -1,4 +1,5 @@
-"""Period detection at its edges (a surviving mutant of tools/mutate.py, docs/mutation.md)."""
+"""Period detection at its edges (a surviving mutant of tools/mutate.py,
+docs/explanation/mutation.md)."""
 
 import numpy as np
 import pytest

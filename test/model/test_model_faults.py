@@ -129,7 +129,8 @@ def _bump_dd(phi: float, width: float, h: float = 1e-3) -> float:
 
 
 class FaultyMatrixModel(MatrixModel):
-    """matrix_reference's model plus the faults of docs/model.md, by their definitions."""
+    """matrix_reference's model plus the faults of docs/explanation/model.md, by their
+    definitions."""
 
     def __call__(self, tau: float, y: np.ndarray) -> np.ndarray:
         p = self.p

@@ -1,4 +1,5 @@
-"""recover's report on complete and on cut files (a surviving mutant, docs/mutation.md)."""
+"""recover's report on complete and on cut files (a surviving mutant,
+docs/explanation/mutation.md)."""
 
 from gear_dyn_ros.recording.recover import recover
 from gear_dyn_ros.recording.writer import McapRecorder

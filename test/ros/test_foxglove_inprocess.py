@@ -196,7 +196,7 @@ def test_service_responses_are_exact_cdr(served):
 
 @pytest.mark.xfail(strict=True, reason='foxglove-sdk 0.30.3 drops an empty '
                    'subscribeParameterUpdates before the server listener sees it, and filters '
-                   'parameterValues by its own per-client name table (docs/foxglove.md)')
+                   'parameterValues by its own per-client name table (docs/howto/foxglove.md)')
 def test_an_empty_parameter_subscription_means_every_parameter(served):
     node, new_client = served
     client = new_client()

@@ -9,7 +9,7 @@ order ``k`` and filtering means zeroing bins.  For a shaft with ``teeth`` teeth:
 * residual signal = TSA minus the shaft orders and the mesh harmonics (sidebands kept);
 * difference signal = TSA minus the regular signal (minus the mean as well).
 
-The indicators (definitions with their sources in docs/nvh.md):
+The indicators (definitions with their sources in docs/reference/nvh.md):
 
 * RMS, crest factor (peak / RMS), kurtosis (normalised fourth moment, 3 for a Gaussian);
 * FM0 = peak-to-peak of the TSA / sum of the mesh-harmonic amplitudes (Stewart 1977);
@@ -208,7 +208,7 @@ def spectrum_sidebands(freq: np.ndarray, amplitude: np.ndarray, f_mesh: float, f
 
 def indicators(tsa, teeth: int, shaft_orders: int = DEFAULT_SHAFT_ORDERS,
                residual_history: Sequence[np.ndarray] = ()) -> Dict[str, float]:
-    """All indicators of one shaft's TSA, as a flat dict (names as in docs/nvh.md)."""
+    """All indicators of one shaft's TSA, as a flat dict (names as in docs/reference/nvh.md)."""
     v = _as_tsa(tsa)
     diff = difference_signal(v, teeth, shaft_orders)
     res = residual_signal(v, teeth, shaft_orders)

@@ -14,7 +14,8 @@ Verdict = Tuple[str, Optional[bool]]        # what the model gives, does it agre
 
 @dataclass(frozen=True)
 class Settings:
-    """Resolution of a reproduction run (``quick`` for tests, full for docs/analysis.md)."""
+    """Resolution of a reproduction run (``quick`` for tests, full for
+    docs/reference/analysis.md)."""
 
     step: float = 0.001                 # omega_h step of every bifurcation diagram
     transient: int = 300                # mesh periods per sweep point before recording

@@ -1,8 +1,8 @@
 """Analysis of a compact recording: DAQ channels, events and section points, no ~/samples.
 
-A ``record_topics = compact`` file (docs/recording.md) holds what a monitoring stack keeps: the
-anti-aliased DAQ channels at daq_rate, every contact event and every Poincare section point,
-exactly.  What each part of the analysis can use:
+A ``record_topics = compact`` file (docs/reference/recording.md) holds what a monitoring stack
+keeps: the anti-aliased DAQ channels at daq_rate, every contact event and every Poincare section
+point, exactly.  What each part of the analysis can use:
 
 * **Section and period** from the section points: exact, the same as a full recording.
 * **Impact regime** from the events: every crossing of the clearance is an event with its
@@ -231,7 +231,8 @@ def _spectrum(seg: CompactRun, t0: float, n: int, whole: int, max_ratio: float,
 
 def _fold(seg: CompactRun, daq_rate: float) -> Dict[str, Any]:
     """How far down the node's fine grid folds the point-sampled mesh force (measured in
-    docs/stream.md section 1: -49.5 dB at daq_oversampling 4, 12 dB less per doubling)."""
+    docs/explanation/stream.md section 1: -49.5 dB at daq_oversampling 4, 12 dB less per
+    doubling)."""
     m = seg.values0.get('daq_oversampling')
     if not isinstance(m, int) or m < 2:
         return {}

@@ -6,7 +6,7 @@ every ROS tool, and its data is one byte blob, so a whole chunk is one numpy str
 and one ``tobytes()``.  The layouts the node uses (section points, contact events, the full-
 rate block, DAQ channels) are named in ``contract/layouts.py``; ``recording/cloud_decode.py``
 reads any of them back without rclpy.  Units are SI, given per field in ``CloudLayout.units``
-and docs/stream.md.
+and docs/explanation/stream.md.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The static frames of the gear pair (REP 103) and a CDR encoder for tf2_msgs/msg/TFMessage.
 
-Convention (docs/stream.md, "Frames").  ``gear_pair`` has its origin at the mean mesh point,
-where the mesh force acts (so ``~/mesh_force`` is a wrench about its own origin), and the
+Convention (docs/explanation/stream.md, "Frames").  ``gear_pair`` has its origin at the mean mesh
+point, where the mesh force acts (so ``~/mesh_force`` is a wrench about its own origin), and the
 model's axes: x along the pinion's radial direction at the mesh point, y along the pinion
 axis, z vertical (up, REP 103; the paper's "vertical plane" of the clearances b_3j).  The
 model resolves every bearing motion on these same axes, so both bearing frames are pure

@@ -174,7 +174,8 @@ class Reporter:
                     cfg.real_time_factor, cfg.paused, self._pacing.holding, totals, info, d.b_c,
                     contract.NODE_NAME, stalled=self._pacing.stalled)
         # Recording (disk full, unwritable path), Foxglove (port in use, bad host): ERROR here
-        # and in the log; the ground truth: active faults and the scenario step (docs/nvh.md).
+        # and in the log; the ground truth: active faults and the scenario step
+        # (docs/reference/nvh.md).
         for name, status in self._extras:
             msg.status.append(extra_status(name, contract.NODE_NAME, *status()))
         self._out.emit('diagnostics', objects.serialize(msg), stamp_ns)

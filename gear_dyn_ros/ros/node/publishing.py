@@ -1,7 +1,7 @@
 """A chunk of simulation -> its messages: /clock ticks, the clouds, the live streams, spectrum.
 
-One engine, two grids (docs/stream.md): the Simulator samples at daq_oversampling x daq_rate;
-the lossless ``~/samples`` block is every stride-th fine sample (bit for bit a direct
+One engine, two grids (docs/explanation/stream.md): the Simulator samples at daq_oversampling x
+daq_rate; the lossless ``~/samples`` block is every stride-th fine sample (bit for bit a direct
 ``Simulator(sample_rate)`` run), the ``~/daq`` channels are the fine grid through the
 anti-alias DAQ chain, and the live streams are the block through the same kind of filter.
 Every batched topic sends one PointCloud2 per chunk, empty ones included.

@@ -8,7 +8,7 @@ ScenarioCursor`'s rule, shared with the offline driver: the node cuts its pieces
 boundary (update grid and jumps) and applies the values there, at the first RK4 step boundary
 at or after that time, so a node run equals ``scenario.offline.run_scenario`` bit for bit.
 
-Choices (docs/nvh.md): the scenario's values at its t = 0 are set before the Simulator is
+Choices (docs/reference/nvh.md): the scenario's values at its t = 0 are set before the Simulator is
 built (it starts at rest in their static equilibrium, like the offline driver); after the end
 the last values hold; setting ``scenario`` live starts the new file with its clock at the
 current simulation time ('' stops it, values hold); a user's change to a scripted parameter
