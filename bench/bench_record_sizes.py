@@ -7,11 +7,12 @@ A. For each choice: the sim node in this process (default parameters from the in
    with ``record_topics`` = the choice through its own in-process recorder (zstd, as a user's
    recording); then the file size / simulated seconds, per topic the share of the messages'
    raw bytes, and the file validated by reading it back with RunReader.
-B. (``--daq-layouts``) Evidence for the DAQ container (docs/explanation/stream.md section 13): the
-   same DAQ blocks (a direct Simulator run through sensors.Daq, the node's defaults) encoded as one
-   cloud per sensor (each with its float64 t, the layout before 2026-12-14) and as one cloud
-   with all channels sharing one t, with and without t, at zstd levels 1 and 3; each written
-   alone by McapRecorder.  Baseline of the ratios: the per-sensor clouds at level 1.
+B. (``--daq-layouts``) Evidence for the DAQ container (docs/explanation/stream.md "Compact
+   recordings"): the same DAQ blocks (a direct Simulator run through sensors.Daq, the node's
+   defaults) encoded as one cloud per sensor (each with its float64 t, the layout before
+   2026-12-14) and as one cloud with all channels sharing one t, with and without t, at zstd levels
+   1 and 3; each written alone by McapRecorder.  Baseline of the ratios: the per-sensor clouds at
+   level 1.
 """
 
 from __future__ import annotations

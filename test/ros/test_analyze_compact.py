@@ -83,7 +83,7 @@ def test_same_spectrum_within_the_daq_band(compact):
     grid (what the DAQ filters: passband ripple, float32); 5e-3 against a 409.6 kHz run
     (the truth): the node point-samples the mesh force on its 204.8 kHz grid
     (daq_oversampling 4), which folds its 25th harmonic to 2.73 omega_h at -53 dB
-    (docs/explanation/stream.md section 1)."""
+    (docs/explanation/stream.md, "Virtual sensor channels")."""
     path, rep = compact
     seg = compact_segments(str(path))[0]
     sp = rep['spectrum']

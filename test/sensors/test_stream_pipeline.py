@@ -1,7 +1,7 @@
-"""The pieces of this branch put together the way docs/explanation/stream.md (section 8) wires them
-into the node: one Simulator at M x 51.2 kHz, the lossless block as every M-th sample, DAQ clouds,
-section and event clouds, live streams, /tf_static, all into the project's recorder and read
-back with mcap and the rclpy-free decoder."""
+"""The pieces of this branch put together the way docs/explanation/stream.md ("In the node") wires
+them into the node: one Simulator at M x 51.2 kHz, the lossless block as every M-th sample, DAQ
+clouds, section and event clouds, live streams, /tf_static, all into the project's recorder and
+read back with mcap and the rclpy-free decoder."""
 
 from gear_dyn_ros.model import GearParams, Samples, Simulator
 from gear_dyn_ros.recording import cloud_decode

@@ -231,8 +231,8 @@ def _spectrum(seg: CompactRun, t0: float, n: int, whole: int, max_ratio: float,
 
 def _fold(seg: CompactRun, daq_rate: float) -> Dict[str, Any]:
     """How far down the node's fine grid folds the point-sampled mesh force (measured in
-    docs/explanation/stream.md section 1: -49.5 dB at daq_oversampling 4, 12 dB less per
-    doubling)."""
+    docs/explanation/stream.md "Virtual sensor channels": -49.5 dB at daq_oversampling 4, 12 dB
+    less per doubling)."""
     m = seg.values0.get('daq_oversampling')
     if not isinstance(m, int) or m < 2:
         return {}
