@@ -61,11 +61,12 @@ OLD_DAQ_TOPICS = {'~/daq/pinion_accel': 'pinion_', '~/daq/gear_accel': 'gear_',
 TF_STATIC = '/tf_static'
 TF_MESSAGE_TYPE = 'tf2_msgs/msg/TFMessage'
 
-# History depths sized in time (issue 9): every KEEP_LAST depth holds HISTORY_S of its topic
-# at the highest rate the declared parameter ranges allow at real time (the bounds below are
-# those of ros/settings.NodeSettings): one cloud per chunk at the shortest chunk_duration,
+# History depths sized in time, not in messages: every KEEP_LAST depth holds HISTORY_S of its
+# topic at the highest rate the declared parameter ranges allow at real time (the bounds below
+# are those of ros/settings.NodeSettings): one cloud per chunk at the shortest chunk_duration,
 # live_rate and clock_rate at their maxima.  Above real time (real_time_factor r > 1) the
-# window is HISTORY_S / r of wall time.  docs/explanation/robustness.md has the memory this costs.
+# window is HISTORY_S / r of wall time.  docs/explanation/robustness.md has the memory this
+# costs.
 HISTORY_S = 2.0
 MIN_CHUNK_DURATION = 1.0e-3     # [s] the node's timer ticks at most every 1 ms
 MAX_LIVE_RATE = 3200.0          # [Hz] the largest live_rate the node sustains (benchmarks.md)

@@ -1,4 +1,4 @@
-"""Seeded gear faults (issue 11): which tooth meshes, and what a fault adds to eq. (21).
+"""Seeded gear faults (crack, pitting, run-out): which tooth meshes, what a fault adds to eq. 21.
 
 The mesh counter ``m`` (state entry ``layout.MESH``) counts completed mesh cycles, so during
 cycle ``m`` pinion tooth ``m mod z1`` and gear tooth ``m mod z2`` are in mesh and the shaft

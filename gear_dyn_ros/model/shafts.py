@@ -1,4 +1,4 @@
-"""Shaft angles and tacho pulses from the mesh phase (issue 11), without touching the kernel.
+"""Shaft angles and tacho pulses from the mesh phase (the NVH rig), without touching the kernel.
 
 The mesh phase is a state with ``phi' = omega_h`` (in tau), kept in [0, 2 pi).  Unwrapped,
 ``phi_total = 2 pi n + phi`` is the mesh angle: the pinion has turned ``phi_total / z1`` and

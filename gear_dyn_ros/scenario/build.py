@@ -20,7 +20,7 @@ from .channel import Channel
 from .errors import ScenarioError
 from .yaml_lines import LineMap, LineSeq, parse
 
-# Names accepted for parameters the model does not have yet (none today: issue 11's seeded
+# Names accepted for parameters the model does not have yet (none today: the seeded
 # faults, once reserved here, are GearParams fields now).  The offline driver lists scripted
 # reserved names in ScenarioRun.unapplied; strict=True refuses them.
 RESERVED_FAULTS: Dict[str, Tuple[str, Spec]] = {}

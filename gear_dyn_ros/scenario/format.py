@@ -31,7 +31,7 @@ a parameter is listed in time order.  Values are checked against the parameter s
 (:mod:`gear_dyn_ros.model.params`) over the whole run, the additive parts by their envelope
 (sine amplitude, 3 std).  Errors name the file and line.
 
-The seeded faults of issue 11 (``pinion_fault_severity``, ``gear_runout``, ...) are live
+The seeded faults (``pinion_fault_severity``, ``gear_runout``, ...) are live
 model parameters and scripted like any other (a crack severity ramp, say).
 
 Where the parts live: the YAML with line numbers in :mod:`.yaml_lines`, the vocabulary and the

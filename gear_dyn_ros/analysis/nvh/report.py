@@ -1,4 +1,4 @@
-"""The NVH part of ``analyze`` (issue 11): order tracking, TSA, condition indicators, Campbell.
+"""The NVH part of ``analyze``: order tracking, TSA, condition indicators, Campbell.
 
 One function, :func:`nvh_analysis`, works on :class:`NvhInput` (a housing acceleration sampled
 uniformly, the two shaft angles at its sample times, omega_h at its sample times), which comes

@@ -1,8 +1,8 @@
 """The shipped Foxglove NVH dashboard, built with foxglove-sdk's layout classes.
 
 Why generated: the panels name topics and message paths; building the JSON from
-:data:`TOPICS` (one place to edit when topics change, e.g. when issue 12's batched event and
-Poincare topics replace the per-event messages) keeps it valid against the SDK's layout schema.
+:data:`TOPICS` (one place to edit when topics change, as when the batched event and Poincare topics
+replaced the per-event messages) keeps it valid against the SDK's layout schema.
 ``python -m gear_dyn_ros.ros.foxglove.layout [path]`` rewrites the file; the test suite checks
 that the committed ``foxglove/gear_dyn_nvh.json`` is what this module builds.
 

@@ -2,7 +2,7 @@
 
 Why separate: the node's parameter callbacks, the start-up path and the tests all ask the same
 question ("may the server run with these values, and with which capabilities?"), and the
-answer must not depend on rclpy.  Security rules (issue 13): loopback unless the user names
+answer must not depend on rclpy.  Security rules: loopback unless the user names
 another host; on any other address parameter and service access stay off unless
 ``foxglove_allow_remote_control`` is set, and a warning says the protocol has no
 authentication.

@@ -21,7 +21,7 @@ from ...model import layout
 from ...model.layout import PHI, R_STATE, R_TAU
 from ...model.shafts import PhaseTracker, shaft_speeds, TEETH, Tacho, TWO_PI
 
-MESH = getattr(layout, 'MESH', None)    # the kernel's mesh counter (issue 11's model part)
+MESH = getattr(layout, 'MESH', None)    # the kernel's mesh counter (unwrapped phase)
 
 # A sample is on the live grid k / live_rate when within this fraction of a live period.
 GRID_TOLERANCE = 1e-6
