@@ -3,6 +3,7 @@
 * docs/reference/topics.md is generated from the contract and current;
 * the executable lists (docs/README.md, ``run``'s usage) are setup.py's console scripts;
 * docs/design.md's room table is the imports between the rooms, computed from the source;
+* every Python file a doc names exists;
 * no doc holds an issue number, a branch name or a lab note;
 * every relative link in README.md and docs/ resolves, to a file and to a heading.
 """
@@ -147,6 +148,27 @@ def test_the_room_walk_sees_a_relative_and_a_function_import(tmp_path, monkeypat
         (pkg / rel).write_text(text, encoding='utf-8')
     monkeypatch.setattr(sys.modules[__name__], 'PKG', pkg)
     assert room_imports() == {'model': {'contract'}, 'contract': {'model'}}
+
+
+# -- files the docs name -------------------------------------------------------------------
+
+def _python_files() -> Set[str]:
+    skip = {'.venv', 'build', 'install', 'log', '.git'}
+    return {p.relative_to(ROOT).as_posix() for p in ROOT.rglob('*.py')
+            if not skip & set(p.relative_to(ROOT).parts)}
+
+
+@pytest.mark.parametrize('path', [p for p in DOCS if p.exists()], ids=_rel)
+def test_every_python_file_a_doc_names_exists(path):
+    """``model/kernel.py``, ``gear_dyn_ros/cli/sim.py``, ``test/x.py`` or a bare ``sim_node.py``:
+    a path names the end of a real file's path, a bare name some real file."""
+    files = _python_files()
+    names = {f.rsplit('/', 1)[-1] for f in files}
+    missing = sorted({m for m in re.findall(r'(?<![\w.-])((?:[\w-]+/)*\w+\.py)\b',
+                                            path.read_text(encoding='utf-8'))
+                      if not (m in names if '/' not in m else
+                              any(f == m or f.endswith('/' + m) for f in files))})
+    assert not missing, f'{_rel(path)} names files that do not exist: {missing}'
 
 
 # -- no lab notes ----------------------------------------------------------------------------
