@@ -164,7 +164,7 @@ def test_every_python_file_a_doc_names_exists(path):
     a path names the end of a real file's path, a bare name some real file."""
     files = _python_files()
     names = {f.rsplit('/', 1)[-1] for f in files}
-    missing = sorted({m for m in re.findall(r'(?<![\w.-])((?:[\w-]+/)*\w+\.py)\b',
+    missing = sorted({m for m in re.findall(r'(?<![\w./-])((?:[\w-]+/)*\w+\.py)\b',
                                             path.read_text(encoding='utf-8'))
                       if not (m in names if '/' not in m else
                               any(f == m or f.endswith('/' + m) for f in files))})

@@ -299,6 +299,6 @@ def qos_from_yaml(text: str) -> List[Qos]:
 
 
 def qos_from_tuple(spec: Tuple[str, str, int]) -> Qos:
-    """interface.TOPICS QoS tuple (reliability, durability, depth) -> :class:`Qos`."""
+    """contract.TOPICS QoS tuple (reliability, durability, depth) -> :class:`Qos`."""
     rel, dur, depth = spec
     return Qos(depth=int(depth), reliability=rel, durability=dur)

@@ -163,7 +163,7 @@ class TrajectoryEncoder:
 
 # -- diagnostic_msgs/DiagnosticArray, one contact event per message ----------------------
 class EventEncoder:
-    """One DiagnosticArray per event with one status and the keys of interface.EVENT_KEYS.
+    """One DiagnosticArray per event with one status and the keys of contract.EVENT_KEYS.
 
     The numeric values are written with a fixed width (``%+.16e``, exact for float64), so
     each (kind, channel) pair has one fixed layout and a whole chunk of events is encoded

@@ -17,7 +17,7 @@ from typing import Any, Callable, Dict, List, Mapping, Optional
 
 from ...dynamics.classify import impact_regime
 
-# model.KIND_NAMES -> short labels for the console
+# contract.KIND_NAMES -> short labels for the console
 SHORT_KINDS = {
     'drive_impact': 'drive', 'back_impact': 'back', 'drive_contact_loss': 'loss',
     'back_release': 'back_rel', 'bearing_contact': 'bearing', 'bearing_release': 'bearing_rel',
