@@ -66,6 +66,14 @@ def test_the_index_lists_every_executable():
     assert len(listed) == len(set(listed))
 
 
+def test_the_readme_names_every_executable():
+    text = ' '.join((ROOT / 'README.md').read_text(encoding='utf-8').split())
+    sentence = text[text.index('The other executables run the same way:'):]
+    sentence = sentence[:sentence.index(';')]
+    named = set(re.findall(r'`(?:\./run )?([a-z_]+)`', sentence)) | {'sim'}
+    assert named == _console_scripts(), sorted(named ^ _console_scripts())
+
+
 def test_the_run_usage_lists_every_executable():
     usage = [ln for ln in (ROOT / 'run').read_text(encoding='utf-8').splitlines()[1:9]]
     text = ' '.join(ln.lstrip('#') for ln in usage)
@@ -220,6 +228,19 @@ def anchors(path: Path) -> Set[str]:
         seen[slug] = n + 1
         out.add(slug if n == 0 else f'{slug}-{n}')
     return out
+
+
+def test_the_index_links_every_page():
+    index = ROOT / 'docs' / 'README.md'
+    linked = set()
+    for line in _prose(index.read_text(encoding='utf-8')):
+        for m in LINK.finditer(line):
+            target = (m.group(1) or m.group(2)).partition('#')[0]
+            if target and not re.match(r'[a-z][a-z0-9+.-]*:', target):
+                linked.add((index.parent / target).resolve())
+    pages = {p.resolve() for p in (ROOT / 'docs').rglob('*.md')} - {index.resolve()}
+    unlinked = sorted(_rel(p) for p in pages - linked)
+    assert not unlinked, f'link these from docs/README.md: {unlinked}'
 
 
 def test_the_anchor_rule_is_githubs(tmp_path):
