@@ -2,7 +2,7 @@
 
 The mesh counter ``m`` (state entry ``layout.MESH``) counts completed mesh cycles, so during
 cycle ``m`` pinion tooth ``m mod z1`` and gear tooth ``m mod z2`` are in mesh and the shaft
-angles are ``(2 pi (m mod z) + phi) / z`` (``analysis.orders`` uses the same convention).
+angles are ``(2 pi (m mod z) + phi) / z`` (``analysis.nvh.orders`` uses the same convention).
 
 * **Crack / chipped tooth** (severity ``s``): the mesh stiffness of the cycle in which that
   tooth meshes is ``K = (1 - eps cos phi) (1 - s W(phi))`` with the window

@@ -3,7 +3,7 @@
 The mesh phase is a state with ``phi' = omega_h`` (in tau), kept in [0, 2 pi).  Unwrapped,
 ``phi_total = 2 pi n + phi`` is the mesh angle: the pinion has turned ``phi_total / z1`` and
 the gear ``phi_total / z2`` (z1 = 8, z2 = 41, Table 1; tooth j of a shaft is in mesh while its
-angle mod 2 pi lies in [2 pi j / z, 2 pi (j + 1) / z), see analysis/orders.py).
+angle mod 2 pi lies in [2 pi j / z, 2 pi (j + 1) / z), see analysis/nvh/orders.py).
 
 Why it is exact: between two parameter changes omega_h is constant, so phi is linear in tau
 (RK4 integrates a constant derivative exactly), and the time where a shaft completes
