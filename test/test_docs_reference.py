@@ -179,6 +179,47 @@ def test_every_python_file_a_doc_names_exists(path):
     assert not missing, f'{_rel(path)} names files that do not exist: {missing}'
 
 
+ROOMS = sorted(p.name for p in PKG.iterdir() if (p / '__init__.py').exists())
+DOTTED = re.compile(r'`((?:gear_dyn_ros\.)?(?:%s)(?:\.\w+)+)' % '|'.join(ROOMS))
+
+
+def _package_namespace(package: Path) -> List[Path]:
+    """A package's ``__init__.py`` and the modules it star-imports (``contract``)."""
+    init = package / '__init__.py'
+    stars = re.findall(r'^from \.(\w+) import \*', init.read_text(encoding='utf-8'), flags=re.M)
+    return [init] + [package / f'{name}.py' for name in stars]
+
+
+def _names_a_real_thing(dotted: str) -> bool:
+    """``analysis.run.analyze.analyze_arrays``: the longest module prefix exists, and the next
+    name is defined or imported there (for a package: in its ``__init__``)."""
+    parts = dotted.split('.')
+    parts = parts if parts[0] == 'gear_dyn_ros' else ['gear_dyn_ros', *parts]
+    for k in range(len(parts), 1, -1):
+        base = ROOT.joinpath(*parts[:k])
+        files = ([base.with_suffix('.py')] if base.with_suffix('.py').exists() else
+                 _package_namespace(base) if (base / '__init__.py').exists() else [])
+        if files:
+            return k == len(parts) or any(
+                re.search(r'\b%s\b' % re.escape(parts[k]), f.read_text(encoding='utf-8'))
+                for f in files)
+    return False
+
+
+@pytest.mark.parametrize('path', [p for p in DOCS if p.exists()], ids=_rel)
+def test_every_module_a_doc_names_exists(path):
+    wrong = sorted({m for m in DOTTED.findall(path.read_text(encoding='utf-8'))
+                    if not _names_a_real_thing(m)})
+    assert not wrong, f'{_rel(path)} names what the package does not have: {wrong}'
+
+
+def test_the_module_check_tells_real_from_gone():
+    assert _names_a_real_thing('analysis.run.analyze.analyze_arrays')
+    assert _names_a_real_thing('contract.BLOCK_FIELDS')
+    assert not _names_a_real_thing('analysis.analyze.analyze_arrays')
+    assert not _names_a_real_thing('analysis.run.analyze.no_such_function')
+
+
 # -- no lab notes ----------------------------------------------------------------------------
 
 @pytest.mark.parametrize('path', DOCS, ids=_rel)
