@@ -180,6 +180,7 @@ def test_every_python_file_a_doc_names_exists(path):
 
 
 ROOMS = sorted(p.name for p in PKG.iterdir() if (p / '__init__.py').exists())
+FILE_SUFFIXES = {'md', 'py', 'yaml', 'json', 'mcap', 'npz', 'png', 'csv', 'txt', 'xml'}
 DOTTED = re.compile(r'`((?:gear_dyn_ros\.)?(?:%s)(?:\.\w+)+)' % '|'.join(ROOMS))
 
 
@@ -209,7 +210,7 @@ def _names_a_real_thing(dotted: str) -> bool:
 @pytest.mark.parametrize('path', [p for p in DOCS if p.exists()], ids=_rel)
 def test_every_module_a_doc_names_exists(path):
     wrong = sorted({m for m in DOTTED.findall(path.read_text(encoding='utf-8'))
-                    if not _names_a_real_thing(m)})
+                    if m.rsplit('.', 1)[1] not in FILE_SUFFIXES and not _names_a_real_thing(m)})
     assert not wrong, f'{_rel(path)} names what the package does not have: {wrong}'
 
 
