@@ -16,7 +16,7 @@ gear_dyn:
     mesh_stiffness: 1.19e+9              # k_m [N/m]  (1.19e6 N/mm)
     bearing_stiffness: [0.35e+9, 0.35e+9, 0.35e+9, 0.35e+9, 0.35e+9, 0.35e+9]   # k_ij [N/m]
     characteristic_length: 10.0e-6       # b_c [m]
-    force_sign: consistent               # 'consistent' or 'printed' (docs/explanation/model.md)
+    force_sign: consistent               # 'consistent' or 'printed' (see docs/model.md)
     # --- clearances (live) -----------------------------------------------------------------
     half_backlash: 40.0e-6               # b [m]
     bearing_half_clearance: [10.0e-6, 10.0e-6, 10.0e-6, 10.0e-6, 10.0e-6, 10.0e-6]  # [m]
@@ -29,7 +29,7 @@ gear_dyn:
     f_m: 0.1                             # F_m / (m_e b_c omega_n^2); T1 = f_m * 11 900 N * r1
     lambda_e: 0.3                        # static transmission error amplitude
     epsilon: 0.2                         # k(t)/k_m = 1 - epsilon cos(phi)
-    # --- seeded faults (live; zero severity / amplitude = healthy, docs/explanation/model.md) ---
+    # --- seeded faults (live; zero severity / amplitude = healthy, docs/model.md) -----------
     pinion_fault_tooth: 0                # crack / chipped tooth, 0..7
     pinion_fault_severity: 0.0           # stiffness loss s in [0, 1): K (1 - s sin^8(phi/2))
     gear_fault_tooth: 0                  # 0..40
