@@ -189,8 +189,8 @@ def test_a_section_for_another_node_is_named_once(tmp_path):
 
 
 def test_a_value_overridden_by_an_earlier_placed_section_is_warned(tmp_path):
-    """The case docs/reference/node.md explains: the shipped file opens the ``gear_dyn`` entry, so
-    a later file's ``gear_dyn: omega_h`` loses to its own ``/**: omega_h``."""
+    """The case docs/node.md explains: the shipped file opens the ``gear_dyn`` entry, so a
+    later file's ``gear_dyn: omega_h`` loses to its own ``/**: omega_h``."""
     shipped, mine = tmp_path / 'shipped.yaml', tmp_path / 'mine.yaml'
     shipped.write_text('gear_dyn:\n  ros__parameters:\n    omega_h: 1.0\n')
     mine.write_text('/**:\n  ros__parameters:\n    omega_h: 1.4\n'
@@ -241,8 +241,7 @@ def test_what_rcl_refuses_is_refused_before_rcl_sees_it(tmp_path, text, line, wo
     (['-p', 'omega_h:=1.6', '-p', 'gear_dyn:omega_h:=1.8'], 1.6),
 ])
 def test_the_precedence_table_of_node_md_holds(tmp_path, args, expected):
-    """docs/reference/node.md "Which value wins", with the shipped file in front as the node puts
-    it."""
+    """docs/node.md "Which value wins", with the shipped file in front as the node puts it."""
     from gear_dyn_ros.ros.node.sim_node import with_default_params_file
     a, b = tmp_path / 'a.yaml', tmp_path / 'b.yaml'
     a.write_text('gear_dyn:\n  ros__parameters:\n    omega_h: 1.4\n')
