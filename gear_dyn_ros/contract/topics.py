@@ -20,8 +20,8 @@ included, all stamped with the chunk's start time (complete stamp sequences, Exa
 * ``~/daq`` PointCloud2 of the anti-aliased DAQ samples at daq_rate, all channels of the one
   synchronous acquisition in one record per sample (layouts.daq_fields: float64 t [s], then
   float32 pinion_accel_x..z, gear_accel_x..z [m/s^2] and mesh_force [N]), frame
-  FRAME_GEAR_PAIR (the sensors' frames are in /tf_static; docs/explanation/stream.md
-  "Compact recordings" says why one cloud and not one per sensor).
+  FRAME_GEAR_PAIR (the sensors' frames are in /tf_static; docs/stream.md section 13 says why
+  one cloud and not one per sensor).
 * ``~/mesh_state`` sensor_msgs/JointState at live_rate (anti-alias decimated): name ['mesh'],
   position [delta m], velocity [delta_dot m/s], effort [F_n N].
 * ``~/mesh_force`` geometry_msgs/WrenchStamped at live_rate: force on the gear [N].

@@ -1,4 +1,4 @@
-"""The NVH part of ``analyze``: order tracking, TSA, condition indicators, Campbell.
+"""The NVH part of ``analyze`` (issue 11): order tracking, TSA, condition indicators, Campbell.
 
 One function, :func:`nvh_analysis`, works on :class:`NvhInput` (a housing acceleration sampled
 uniformly, the two shaft angles at its sample times, omega_h at its sample times), which comes
@@ -8,7 +8,7 @@ recording (:func:`from_recording`: ``~/joint_states`` interpolated with its velo
 tracking (``orders.resample_to_angle``), the order spectrum, the time-synchronous average
 with its residual and difference signals and the indicators of ``condition.indicators``; for a
 run-up (omega_h varying by more than RUN_UP_SPAN) a waterfall and a Campbell PNG with the
-mesh orders marked (``campbell``).  docs/reference/nvh.md has the definitions and choices.
+mesh orders marked (``campbell``).  docs/nvh.md has the definitions and choices.
 """
 
 from __future__ import annotations
