@@ -4,8 +4,8 @@ Plain data, no import of the package, so the node, the recorder, the reader, the
 and the analysis all agree on one definition.  Topic names starting with ``~/`` are node-relative
 (``~/samples`` of node ``gear_dyn`` is ``/gear_dyn/samples``).
 
-Message layouts (every stamp is simulation time t = tau / omega_n; docs/stream.md has the
-fields and units).  Every batched topic sends ONE message per integration chunk, empty ones
+Message layouts (every stamp is simulation time t = tau / omega_n; docs/explanation/stream.md has
+the fields and units).  Every batched topic sends ONE message per integration chunk, empty ones
 included, all stamped with the chunk's start time (complete stamp sequences, ExactTime sync):
 
 * ``~/samples`` sensor_msgs/PointCloud2, the lossless full-rate block (layouts.BLOCK_FIELDS:
@@ -61,11 +61,12 @@ OLD_DAQ_TOPICS = {'~/daq/pinion_accel': 'pinion_', '~/daq/gear_accel': 'gear_',
 TF_STATIC = '/tf_static'
 TF_MESSAGE_TYPE = 'tf2_msgs/msg/TFMessage'
 
-# History depths sized in time (issue 9): every KEEP_LAST depth holds HISTORY_S of its topic
-# at the highest rate the declared parameter ranges allow at real time (the bounds below are
-# those of ros/settings.NodeSettings): one cloud per chunk at the shortest chunk_duration,
+# History depths sized in time, not in messages: every KEEP_LAST depth holds HISTORY_S of its
+# topic at the highest rate the declared parameter ranges allow at real time (the bounds below
+# are those of ros/settings.NodeSettings): one cloud per chunk at the shortest chunk_duration,
 # live_rate and clock_rate at their maxima.  Above real time (real_time_factor r > 1) the
-# window is HISTORY_S / r of wall time.  docs/robustness.md has the memory this costs.
+# window is HISTORY_S / r of wall time.  docs/explanation/robustness.md has the memory this
+# costs.
 HISTORY_S = 2.0
 MIN_CHUNK_DURATION = 1.0e-3     # [s] the node's timer ticks at most every 1 ms
 MAX_LIVE_RATE = 3200.0          # [Hz] the largest live_rate the node sustains (benchmarks.md)
