@@ -269,7 +269,15 @@ class Simulator:
         self._trig[T_VALID] = 1.0 if same else 0.0
 
     def set_sample_rate(self, sample_rate: float) -> None:
-        """Output grid t_k = t_0 + k / rate, restarted right after the last sample emitted."""
+        """Output grid t_k = t_0 + k / rate, restarted one new period after the last sample
+        emitted and moved on by whole new periods to the first point not behind the state.
+
+        A faster rate can put ``last + 1 / rate`` between the last sample and the state (the
+        last sample lies up to one old period behind it).  The kernel writes a grid point
+        wherever it falls, so such a point would come out of the next step's cubic,
+        extrapolated backwards, and not from the trajectory; the points the state has already
+        passed are skipped instead, keeping the grid's phase (a run sampled at the new rate
+        from a last sample on its grid emits exactly the same times)."""
         if not (sample_rate >= 0.0 and math.isfinite(sample_rate)):
             raise ValueError(f'sample_rate: must be >= 0 and finite, got {sample_rate}')
         w = self._derived.omega_n
@@ -279,6 +287,8 @@ class Simulator:
             start = last + (w / sample_rate if sample_rate > 0 else 0.0)
         else:
             start = self.tau
+        if sample_rate > 0.0 and start < self.tau:
+            start += _periods_behind(self.tau - start, w / sample_rate) * w / sample_rate
         self._sample_rate = float(sample_rate)
         self._grid_tau0 = start
         self._counts[C_NEXT_SAMPLE] = 0
@@ -338,6 +348,15 @@ class Simulator:
     def advance_periods(self, periods: float) -> Chunk:
         """Integrate a number of mesh periods at the current omega_h."""
         return self.advance(periods * self._derived.mesh_period)
+
+
+def _periods_behind(lag: float, dtau: float) -> int:
+    """Whole periods ``dtau`` that take a grid point ``lag`` behind the state to or past it.
+
+    A point behind by rounding only (a billionth of a period) counts as on the state: at the
+    step's start the kernel writes it from the state itself, and skipping it would leave a
+    gap of two periods."""
+    return max(0, math.ceil(lag / dtau - 1e-9))
 
 
 def _full_state(state: np.ndarray) -> np.ndarray:

@@ -226,8 +226,6 @@ def test_a_refused_sample_rate_changes_nothing(bad):
     np.testing.assert_allclose(s.t, np.arange(52, 52 + len(s)) / 51200.0, rtol=0, atol=1e-15)
 
 
-@pytest.mark.xfail(strict=True, reason='model/simulator.py: a new grid point behind the state '
-                   'is extrapolated from the next step (a known defect, not fixed here)')
 def test_a_new_grid_point_behind_the_state_is_never_extrapolated():
     """A faster rate can put the new grid's first point between the last sample and the state
     (0.01 + 1/51200 s < t = 0.01003 s).  The kernel writes a grid point wherever it falls, so
@@ -247,3 +245,27 @@ def test_a_new_grid_point_behind_the_state_is_never_extrapolated():
     assert np.count_nonzero(keep) >= 40
     ref = direct.raw[k[keep]]
     assert np.all(np.abs(after.raw[keep] - ref) <= 1e-11 * np.max(np.abs(ref), axis=0))
+
+
+@pytest.mark.parametrize('t1', [0.01, 0.0100001, 0.01003, 0.01015])
+def test_a_faster_grid_resumes_at_the_first_point_not_behind_the_state(t1):
+    """From 6400 to 51200 samples/s the last sample lies 0 to 8 new periods behind the state.
+    The new grid is the 51200 grid of a direct run (the last sample is on it); its first
+    sample is that grid's first point at or after the state, none skipped and none behind (so
+    a grid one sample late, or one point extrapolated backwards, fails here), and every sample
+    is the direct run's at the same grid point."""
+    p, r2 = GearParams(omega_h=1.6), 51200.0
+    sim = Simulator(p, sample_rate=6400.0)
+    t_last = float(sim.advance(t1).samples.t[-1])
+    t_state = sim.t
+    assert abs(t_last * r2 - round(t_last * r2)) < 1e-9
+    sim.set_sample_rate(r2)
+    after = sim.advance(0.001).samples
+    k = np.rint(after.t * r2).astype(int)
+    np.testing.assert_allclose(after.t, k / r2, rtol=0, atol=1e-12)
+    assert k[0] == math.ceil(t_state * r2)          # the first point not behind the state
+    np.testing.assert_array_equal(k, np.arange(k[0], k[0] + len(k)))
+    assert sim.t - after.t[-1] < 1.0 / r2           # none missing at the end either
+    direct = Simulator(p, sample_rate=r2).advance(t1 + 0.002).samples
+    ref = direct.raw[k]
+    assert np.all(np.abs(after.raw - ref) <= 1e-11 * np.max(np.abs(ref), axis=0))
