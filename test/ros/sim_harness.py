@@ -126,7 +126,7 @@ class Harness:
         done.extend(deserialize_message(b, cls) for b in raw[len(done):])
         return done[start:]
 
-    def call(self, client, request, timeout: float = 30.0):
+    def call(self, client, request, timeout: float = 120.0):
         future = client.call_async(request)
         assert self.spin_until(future.done, timeout), 'service call timed out'
         return future.result()

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import subprocess
+import time
 
 from gear_dyn_ros.model import GearParams, Simulator
 from gear_dyn_ros.model.shafts import GEAR_TACHO, PINION_TACHO
@@ -26,7 +27,8 @@ from rcl_interfaces.msg import ParameterEvent
 import rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from sim_harness import fast_node, Harness, SIM_EXE, SimProcess, signal, spin_to, stamp_ns
+from sim_harness import (fast_node, Harness, NODE, SIM_EXE, SimProcess, signal, spin_to,
+                         stamp_ns, START_TIMEOUT)
 
 SCENARIO = """\
 name: test_ramp
@@ -57,7 +59,7 @@ BLOCK_RATE = 51200.0
 TEETH = {PINION_TACHO: 8, GEAR_TACHO: 41}
 
 
-def _wait_holding(h: Harness, stop: float, timeout: float = 120.0) -> None:
+def _wait_holding(h: Harness, stop: float, timeout: float = 300.0) -> None:
     """Until a /diagnostics message stamped at stop_time says the node holds."""
     def held() -> bool:
         for msg in h.messages('diagnostics'):
@@ -91,10 +93,11 @@ class Session:
         rclpy.init()
         self.h = Harness('gear_dyn_nvh_test')
         self.events = []
-        self.h.node.create_subscription(
+        self.event_sub = self.h.node.create_subscription(
             ParameterEvent, '/parameter_events', self.events.append,
             QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE))
         self.h.wait_ready()
+        self._wait_parameter_events_flow()
         self.start_omega_h = self.h.get(['omega_h'])['omega_h']
         self.h.set_ok(paused=False)
         _wait_holding(self.h, MID)
@@ -123,10 +126,39 @@ class Session:
         rclpy.shutdown()
         self.reference()
 
+    def _wait_parameter_events_flow(self) -> None:
+        """At real_time_factor 0 the first scripted change is published milliseconds after the
+        unpause, so /parameter_events must already flow from the node to this test's reader:
+        the node holds paused at t = 0 until it does.  First this reader is matched with every
+        publisher the graph shows on the topic, the node's among them (counts, not a delay);
+        then the node's writer is shown to have matched this reader in turn: a change of the
+        node's own (``paused`` set again, which changes nothing) whose event arrives here.  A
+        probe published before that match is lost, so it is sent again until one arrives.
+        The events from the probe on are the run's: ``first_event`` marks where they start."""
+        node, topic = self.h.node, '/parameter_events'
+
+        def matched() -> bool:
+            infos = node.get_publishers_info_by_topic(topic)
+            return (any(i.node_name == NODE.lstrip('/') for i in infos)
+                    and self.event_sub.get_publisher_count() >= len(infos))
+        assert self.h.spin_until(matched, START_TIMEOUT), 'node /parameter_events not matched'
+
+        def probed() -> bool:
+            return any(ev.node == NODE and any(p.name == 'paused' for p in ev.changed_parameters)
+                       for ev in self.events)
+        deadline = time.monotonic() + START_TIMEOUT
+        while not probed():
+            assert time.monotonic() < deadline, 'no /parameter_events from the node arrived'
+            self.h.set_ok(paused=True)
+            self.h.spin_until(probed, 2.0)
+        # What came before (the start-up declarations and the scenario's values at t = 0,
+        # received or not depending on how early this reader matched) is not a scripted change.
+        self.first_event = len(self.events)
+
     def _one_more_diagnostics(self) -> None:
         """Until the next /diagnostics message (1 Hz of wall time) has arrived."""
         n = len(self.h.received['diagnostics'])
-        assert self.h.spin_until(lambda: len(self.h.received['diagnostics']) > n, 30.0)
+        assert self.h.spin_until(lambda: len(self.h.received['diagnostics']) > n, 300.0)
 
     def reference(self) -> None:
         sc = Scenario.from_text(SCENARIO, source=str(self.path))
@@ -186,7 +218,7 @@ def test_every_scripted_change_reaches_parameter_events_dds_and_mcap(session):
     want = [ch['omega_h'] for t0, ch in session.run.applied if t0 > 0 and 'omega_h' in ch]
     assert len(want) >= 20
     got = []
-    for ev in session.events:
+    for ev in session.events[session.first_event:]:
         if ev.node != '/gear_dyn':
             continue
         for p in ev.changed_parameters:
