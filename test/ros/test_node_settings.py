@@ -21,6 +21,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 
+HANG_TIMEOUT = 600.0
+
 
 class CaptureSink:
     """Every emitted message, per topic, as (stamp_ns, bytes)."""
@@ -67,7 +69,8 @@ class Driven:
         res = self.node.set_parameters([Parameter(k, value=v) for k, v in values.items()])
         assert all(r.successful for r in res), [r.reason for r in res]
 
-    def spin_until(self, predicate, timeout=60.0) -> bool:
+    def spin_until(self, predicate, timeout=HANG_TIMEOUT) -> bool:
+        """Spin until ``predicate()``; the time-out only ends a hang (it decides nothing)."""
         end = time.monotonic() + timeout
         while time.monotonic() < end and not predicate():
             self.ex.spin_once(timeout_sec=0.02)
@@ -180,7 +183,10 @@ def test_nothing_streams_while_paused(driven):
     d.set(paused=True)
     t = d.node.simulator.t
     counts = {k: d.sink.count(k) for k in contract.TOPICS if k != 'diagnostics'}
-    d.spin_until(lambda: d.sink.count('diagnostics') >= 1 and False, 1.5)
+    # Paused through two of the node's own /diagnostics reports (a count: each one ends a
+    # window of the node's timer loop, which keeps running while paused).
+    n_diag = d.sink.count('diagnostics')
+    assert d.spin_until(lambda: d.sink.count('diagnostics') >= n_diag + 2)
     assert d.node.simulator.t == t
     assert {k: d.sink.count(k) for k in counts} == counts
     d.set(paused=False)
@@ -191,9 +197,13 @@ def test_nothing_streams_while_paused(driven):
     np.testing.assert_allclose(np.diff(after), 1e9 / 51200.0, rtol=0, atol=1.0)
 
 
-def test_bearing_events_carry_delta_interpolated_in_the_samples(driven):
+def test_bearing_events_carry_delta_interpolated_in_the_samples(driven, monkeypatch):
     """Double-sided case with bearing contact: the 'delta' of a bearing event is the mesh
     displacement at the event time, linear in the full-rate samples (not the clearance)."""
+    # As in test_chunk_duration_sets_the_block_length: only chunk_duration cuts the pieces,
+    # not the measured wall time per step (on a loaded machine pieces came out shorter, and
+    # the blocks' ends, where an event takes its chunk's last sample, moved with the load).
+    monkeypatch.setattr(pacing, 'PIECE_WALL_S', 1e9)
     d = driven(half_backlash=1e-5, lambda_e=0.6, omega_h=1.2)
     d.run_to(0.05)
     # The node interpolates on its fine grid (daq_oversampling x daq_rate): the same run of the
