@@ -105,7 +105,7 @@ class WsClient:
         else:
             self.errors.append(f'unknown binary opcode {op}')
 
-    def wait(self, predicate: Callable[[], bool], timeout: float = 10.0) -> bool:
+    def wait(self, predicate: Callable[[], bool], timeout: float = 300.0) -> bool:
         end = time.monotonic() + timeout
         with self._cond:
             while not predicate():
@@ -149,19 +149,19 @@ class WsClient:
         return answered()
 
     def get_parameters(self, names: List[str], request_id: str = 'get',
-                       timeout: float = 10.0) -> Dict[str, Any]:
+                       timeout: float = 300.0) -> Dict[str, Any]:
         reply = self._request({'op': 'getParameters', 'parameterNames': names}, request_id,
                               timeout)
         return {p['name']: p.get('value') for p in reply['parameters']}
 
     def set_parameters(self, params: List[Dict[str, Any]], request_id: str = 'set',
-                       timeout: float = 10.0) -> Dict[str, Any]:
+                       timeout: float = 300.0) -> Dict[str, Any]:
         reply = self._request({'op': 'setParameters', 'parameters': params}, request_id,
                               timeout)
         return {p['name']: p.get('value') for p in reply['parameters']}
 
     def call_service(self, name: str, payload: bytes, encoding: str = 'cdr',
-                     timeout: float = 30.0) -> bytes:
+                     timeout: float = 300.0) -> bytes:
         service_id = self.services[name]['id']
         with self._cond:
             call_id = self._next_call

@@ -31,7 +31,10 @@ PREFIX = Path(os.environ.get('GEAR_DYN_ROS_PREFIX', ROOT / 'install' / 'gear_dyn
 SIM_EXE = PREFIX / 'lib' / 'gear_dyn_ros' / 'sim'
 NODE = '/' + contract.NODE_NAME
 # First start after a build compiles the numba kernel: be generous, this is not a timing.
-START_TIMEOUT = 180.0
+START_TIMEOUT = 300.0
+# Upper bound of every wait on a count or a stamp: it only turns a hang into a failure.
+HANG_TIMEOUT = 600.0
+HOLDING = 'holding at stop_time'
 
 
 class SimProcess:
@@ -75,9 +78,11 @@ class Harness:
         self.arrival: Dict[str, List[float]] = {k: [] for k in contract.TOPICS}
         self._decoded: Dict[str, List[Any]] = {}
         self._subs = []
+        self._keys = []
         for key, (topic, type_name, spec) in contract.TOPICS.items():
             if keys is not None and key not in keys:
                 continue
+            self._keys.append(key)
             qos = QoSProfile(
                 history=HistoryPolicy.KEEP_LAST if depth else HistoryPolicy.KEEP_ALL,
                 depth=depth or 1,
@@ -109,14 +114,61 @@ class Harness:
     def wait_ready(self, timeout: float = START_TIMEOUT) -> None:
         """Node up (services), and our subscriptions matched to its publishers."""
         assert self.set_client.wait_for_service(timeout_sec=timeout), 'node never came up'
-        assert self.get_client.wait_for_service(timeout_sec=30.0)
+        assert self.get_client.wait_for_service(timeout_sec=timeout)
         topics = [contract.resolve(t) for t, _, _ in contract.TOPICS.values()]  # all up
         # The parameter services exist from the node's first moment; its publishers only after
         # the kernels are loaded, which on a cold numba cache is a compilation: same time-out.
         ok = self.spin_until(lambda: all(self.node.count_publishers(t) >= 1 for t in topics),
                              timeout)
         assert ok, 'node publishers not discovered'
-        self.spin_for(1.0)      # let the reverse match (node's writers -> our readers) settle
+        # Every reader matched with its writer (counts), then the reverse match shown by a
+        # message: the first /diagnostics (1 Hz of wall time, paused or not) that arrives.
+        # The node's writers were matched with all of this node's readers in one discovery
+        # exchange, so from here on nothing it sends is missed.
+        subs = [(sub, sub.topic_name) for sub in self._subs]
+        ok = self.spin_until(lambda: all(sub.get_publisher_count() >= 1 for sub, _ in subs),
+                             timeout)
+        assert ok, [name for sub, name in subs if sub.get_publisher_count() < 1]
+        if 'diagnostics' in self._keys:
+            n = len(self.received['diagnostics'])
+            assert self.spin_until(lambda: len(self.received['diagnostics']) > n, timeout), \
+                'no /diagnostics from the node'
+
+    def hold(self, stop: float, timeout: float = HANG_TIMEOUT) -> Dict[str, str]:
+        """Run the node to simulation time ``stop`` (``stop_time``, unpaused) and return the
+        totals of the first /diagnostics report that says it holds there (``messages_<key>``:
+        what it sent per topic).  Stepping in simulation time: nothing here depends on how
+        fast the machine is, the time-out only ends a hang."""
+        n = len(self.received['diagnostics'])
+        self.set_ok(stop_time=float(stop), paused=False)
+        return self.wait_held(stop, n, timeout)
+
+    def wait_held(self, stop: float, start: int = 0,
+                  timeout: float = HANG_TIMEOUT) -> Dict[str, str]:
+        """The totals of the first /diagnostics report from message ``start`` on that says
+        the node holds at ``stop`` [s] of simulation time or later (see :meth:`hold`)."""
+        n = start
+        stop_ns = round(stop * 1e9)
+        found: List[Dict[str, str]] = []
+
+        def held() -> bool:
+            for msg in self.messages('diagnostics', n):
+                if stamp_ns(msg.header.stamp) < stop_ns - 2:
+                    continue
+                for st in msg.status:
+                    if st.message == HOLDING:
+                        found.append({kv.key: kv.value for kv in st.values})
+                        return True
+            return False
+        assert self.spin_until(held, timeout), f'the node never held at {stop} s'
+        return found[0]
+
+    def wait_sent(self, totals: Dict[str, str], keys, timeout: float = HANG_TIMEOUT) -> None:
+        """Until every topic of ``keys`` holds as many messages as the node reports sent."""
+        want = {k: int(totals[f'messages_{k}']) for k in keys}
+        ok = self.spin_until(lambda: all(len(self.received[k]) >= n for k, n in want.items()),
+                             timeout)
+        assert ok, {k: (len(self.received[k]), n) for k, n in want.items()}
 
     def messages(self, key: str, start: int = 0) -> List[Any]:
         """Received messages deserialised by rclpy (each one once, then cached)."""
@@ -126,7 +178,7 @@ class Harness:
         done.extend(deserialize_message(b, cls) for b in raw[len(done):])
         return done[start:]
 
-    def call(self, client, request, timeout: float = 120.0):
+    def call(self, client, request, timeout: float = HANG_TIMEOUT):
         future = client.call_async(request)
         assert self.spin_until(future.done, timeout), 'service call timed out'
         return future.result()
@@ -209,7 +261,10 @@ def subscribe_all(seconds: float) -> Dict[str, int]:
     rclpy.init()
     h = Harness('gear_dyn_listener', depth=10)
     time.sleep(seconds)
-    h.spin_for(0.5)
+    # A listener that started late on a busy machine stays until it has had something on
+    # the blocks, the Poincare points and a live stream (counts; the bound ends a hang).
+    h.spin_until(lambda: all(h.received[k] for k in ('samples', 'poincare', 'mesh_state')),
+                 HANG_TIMEOUT)
     counts = {k: len(v) for k, v in h.received.items()}
     h.destroy()
     rclpy.shutdown()

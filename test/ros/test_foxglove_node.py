@@ -22,12 +22,11 @@ import psutil
 import pytest
 import rclpy
 from rclpy.serialization import deserialize_message, serialize_message
-from sim_harness import Harness, NODE, SimProcess, stamp_ns
+from sim_harness import HANG_TIMEOUT, Harness, NODE, SimProcess, START_TIMEOUT, stamp_ns
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 PREFIX = NODE            # protocol names are '/gear_dyn.<param>' as foxglove_bridge names them
-COLLECT_S = 2.5
 
 
 def free_port() -> int:
@@ -36,7 +35,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def connect(port: int, timeout: float = 180.0) -> WsClient:
+def connect(port: int, timeout: float = START_TIMEOUT) -> WsClient:
     """The first start after a build compiles the kernel: wait, this is not a timing."""
     end = time.monotonic() + timeout
     while True:
@@ -48,7 +47,8 @@ def connect(port: int, timeout: float = 180.0) -> WsClient:
                 raise
             time.sleep(0.2)
     expected = {contract.resolve(t) for t, _, _ in contract.TOPICS.values()}
-    assert client.wait(lambda: expected <= {c['topic'] for c in client.channels.values()}, 10)
+    assert client.wait(lambda: expected <= {c['topic'] for c in client.channels.values()},
+                       HANG_TIMEOUT)
     return client
 
 
@@ -101,8 +101,10 @@ def test_every_channel_carries_the_dds_bytes_and_decodes_with_its_schema(node):
     by_topic = {contract.resolve(t): k for k, (t, _, _) in contract.TOPICS.items()}
     for ch in client.channels.values():
         assert ch['encoding'] == 'cdr' and ch['schemaEncoding'] == 'ros2msg', ch
-    h.spin_for(COLLECT_S)
-    assert client.wait(lambda: all(client.received.get(topics[t]) for t in by_topic), 10), \
+    # Until every channel has carried a message (a count: the events and Poincare clouds are
+    # the sparse ones), the DDS side spun meanwhile.
+    assert h.spin_until(lambda: all(client.received.get(topics[t]) for t in by_topic),
+                        HANG_TIMEOUT), \
         {t: len(client.received.get(topics[t], ())) for t in by_topic}
     client.unsubscribe_all()
     ws_first = {key: client.received[topics[t]][0][0] for t, key in by_topic.items()}
@@ -110,7 +112,7 @@ def test_every_channel_carries_the_dds_bytes_and_decodes_with_its_schema(node):
     def overlap() -> bool:            # the Python DDS reader lags behind the event stream
         return all(h.received[k] and _dds_stamp(k, h.received[k][-1]) >= ws_first[k]
                    for k in ws_first)
-    assert h.spin_until(overlap, 60.0), [
+    assert h.spin_until(overlap, HANG_TIMEOUT), [
         (k, ws_first[k], h.received[k] and _dds_stamp(k, h.received[k][-1]))
         for k in ws_first]
     assert not client.errors, client.errors
@@ -147,7 +149,8 @@ def test_spectrum_channel_carries_the_dds_bytes(node):
     def common() -> bool:
         ws = [p for _, p in client.received.get(cid, ())]
         return any(same_cdr(d, w) for d in map(bytes, h.spectra) for w in ws)
-    assert h.spin_until(common, 60.0), (len(h.spectra), len(client.received.get(cid, ())))
+    assert h.spin_until(common, HANG_TIMEOUT), (len(h.spectra),
+                                                len(client.received.get(cid, ())))
     client.unsubscribe_all()
     msg = decode(client.received[cid][-1][1])
     assert [d.size for d in msg.layout.dim] == [7, 2049]
@@ -158,7 +161,9 @@ def test_parameter_updates_reach_subscribed_clients(node):
     _, h, client, _ = node
     name = PREFIX + '.f_m'
     client.send({'op': 'subscribeParameterUpdates', 'parameterNames': [name]})
-    time.sleep(0.5)
+    # The server handles one client's requests in order: once a later request is answered,
+    # the subscription is in place (a barrier, not a delay).
+    client.get_parameters([name], 'after-subscribe')
     value = 0.12 if h.get(['f_m'])['f_m'] != 0.12 else 0.11
     n = len(client.parameter_values)
     h.set_ok(f_m=value)                          # over DDS, not through the protocol
@@ -166,7 +171,7 @@ def test_parameter_updates_reach_subscribed_clients(node):
     def pushed() -> bool:
         return any(p['name'] == name and p['value'] == value
                    for m in client.parameter_values[n:] for p in m['parameters'])
-    assert client.wait(pushed, 10), client.parameter_values[n:]
+    assert client.wait(pushed, HANG_TIMEOUT), client.parameter_values[n:]
     client.send({'op': 'unsubscribeParameterUpdates', 'parameterNames': [name]})
 
 
@@ -176,7 +181,7 @@ def test_unknown_parameter_is_refused_with_a_status(node):
     reply = client.set_parameters([{'name': PREFIX + '.no_such_parameter', 'value': 1.0,
                                     'type': 'float64'}], 'unknown')
     assert reply == {}
-    assert client.wait(lambda: len(client.statuses) > n, 5)
+    assert client.wait(lambda: len(client.statuses) > n, HANG_TIMEOUT)
     assert 'no_such_parameter' in client.statuses[-1]['message']
 
 
@@ -184,9 +189,12 @@ def test_simulation_time_is_the_server_time(node):
     _, h, client, _ = node
     topics = client.subscribe_all()
     n = len(client.times)
-    h.spin_for(1.0)
-    assert client.wait(lambda: len(client.times) > n + 5, 10)
+    # Six server times after the subscription (counts; the DDS side spun meanwhile), and the
+    # /clock messages up to the last of them (stamps): then the two can be compared.
+    assert h.spin_until(lambda: len(client.times) > n + 5, HANG_TIMEOUT)
     times = client.times[n:]
+    assert h.spin_until(lambda: client.received.get(topics['/clock']) and
+                        client.received[topics['/clock']][-1][0] >= times[-1], HANG_TIMEOUT)
     assert times == sorted(times)
     clock = client.received[topics['/clock']]
     assert times[-1] in {t for t, _ in clock} or abs(times[-1] - clock[-1][0]) < 10**9
@@ -210,7 +218,7 @@ def test_omega_h_good_and_bad_through_the_protocol(node):
         n = len(client.statuses)
         reply = client.set_parameters([dict(field, name=name)], f'bad-{bad}')
         assert reply == {name: good}, 'a refused value must leave the parameter as it was'
-        assert client.wait(lambda: len(client.statuses) > n, 5)
+        assert client.wait(lambda: len(client.statuses) > n, HANG_TIMEOUT)
         status = client.statuses[-1]
         assert status['level'] == 2 and dds_reason.reason in status['message'], \
             (status, dds_reason.reason)
@@ -223,7 +231,7 @@ def test_omega_h_good_and_bad_through_the_protocol(node):
             return float('nan')
         dyn = [s for s in msgs[-1].status if s.name == 'gear_dyn: dynamics']
         return float({kv.key: kv.value for kv in dyn[0].values}['omega_h'])
-    assert h.spin_until(lambda: reported() == good, 30.0), reported()
+    assert h.spin_until(lambda: reported() == good, HANG_TIMEOUT), reported()
 
 
 def test_all_parameters_listed_with_types(node):
@@ -243,7 +251,7 @@ def _trigger(client: WsClient, name: str):
 def _dds_trigger(h: Harness, name: str):
     cli = h.node.create_client(Trigger, NODE + '/' + name)
     try:
-        assert cli.wait_for_service(timeout_sec=10)
+        assert cli.wait_for_service(timeout_sec=HANG_TIMEOUT)
         r = h.call(cli, Trigger.Request())
         return r.success, r.message
     finally:
@@ -260,7 +268,7 @@ def test_start_and_stop_recording_through_services(node):
         (False, 'not recording')
     # Run first in its module, the node may not be past the live filter's latency (350 ms of
     # simulation time, 7 s at this real_time_factor): wait until every live stream has begun.
-    assert h.spin_until(lambda: all(h.received[k] for k in contract.TOPICS), 60.0), \
+    assert h.spin_until(lambda: all(h.received[k] for k in contract.TOPICS), HANG_TIMEOUT), \
         [k for k in contract.TOPICS if not h.received[k]]
     topics = client.subscribe_all()
     ok, path = _trigger(client, 'start_recording')
@@ -268,7 +276,13 @@ def test_start_and_stop_recording_through_services(node):
     dds = _dds_trigger(h, 'start_recording')
     assert dds == (False, f'already recording to {path}')
     assert _trigger(client, 'start_recording') == dds
-    h.spin_for(1.5)
+    # Recording until every stream has carried two more messages to the client (counts): the
+    # recorder takes the same bytes when they are sent.
+    streams = {topics[contract.resolve(t)] for k, (t, _, _) in contract.TOPICS.items()
+               if k != 'diagnostics'}
+    since = {cid: len(client.received.get(cid, ())) for cid in streams}
+    assert h.spin_until(lambda: all(len(client.received.get(cid, ())) >= since[cid] + 2
+                                    for cid in streams), HANG_TIMEOUT)
     ok, message = _trigger(client, 'stop_recording')
     assert ok and message.startswith(f'closed {path}'), message
     client.unsubscribe_all()

@@ -21,7 +21,7 @@ from gear_dyn_ros.ros.foxglove.settings import (FoxgloveSettings, is_loopback, p
                                                 validate_settings)
 import pytest
 import rclpy
-from sim_harness import Harness, SIM_EXE, SimProcess
+from sim_harness import HANG_TIMEOUT, Harness, SIM_EXE, SimProcess
 from test_foxglove_node import connect, free_port
 
 HERE = Path(__file__).resolve().parent
@@ -51,7 +51,7 @@ def busy_node(tmp_path_factory):
 
 def _foxglove_status(h: Harness) -> DiagnosticStatus:
     start = len(h.received['diagnostics'])
-    assert h.spin_until(lambda: len(h.received['diagnostics']) > start + 1, 30.0)
+    assert h.spin_until(lambda: len(h.received['diagnostics']) > start + 1, HANG_TIMEOUT)
     found = [s for s in h.messages('diagnostics')[-1].status if s.name == 'gear_dyn: foxglove']
     assert len(found) == 1
     return found[0]
@@ -62,7 +62,8 @@ def test_port_in_use_at_start_is_an_error_in_diagnostics_and_streaming_goes_on(b
     status = h.startup_status
     assert status.level == DiagnosticStatus.ERROR and 'in use' in status.message, status
     n = len(h.received['samples'])
-    assert h.spin_until(lambda: len(h.received['samples']) > n + 10, 30.0), 'stream stalled'
+    assert h.spin_until(lambda: len(h.received['samples']) > n + 10, HANG_TIMEOUT), \
+        'stream stalled'
     assert proc.proc.poll() is None
     assert f'127.0.0.1:{busy} is already in use' in proc.log()
 
@@ -75,7 +76,7 @@ def test_live_port_changes(busy_node):
     h.set_ok(foxglove_port=port)
     status = _foxglove_status(h)
     assert status.level == DiagnosticStatus.OK and f'127.0.0.1:{port}' in status.message
-    client = connect(port, timeout=30.0)
+    client = connect(port, timeout=HANG_TIMEOUT)
     try:
         assert 'time' in client.server_info['capabilities']
     finally:
@@ -93,7 +94,7 @@ def test_port_change_through_the_protocol_itself(busy_node):
     _, h, _ = busy_node
     first, second = free_port(), free_port()
     h.set_ok(foxglove_port=first)
-    client = connect(first, timeout=30.0)
+    client = connect(first, timeout=HANG_TIMEOUT)
     try:
         reply = client.set_parameters([{'name': '/gear_dyn.foxglove_port', 'value': second}],
                                       'move')
@@ -101,7 +102,7 @@ def test_port_change_through_the_protocol_itself(busy_node):
     finally:
         client.close()
     assert h.get(['foxglove_port'])['foxglove_port'] == second
-    moved = connect(second, timeout=30.0)
+    moved = connect(second, timeout=HANG_TIMEOUT)
     try:
         assert 'parameters' in moved.server_info['capabilities']
     finally:

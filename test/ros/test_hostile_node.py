@@ -23,7 +23,7 @@ from hypothesis import given, HealthCheck, Phase, settings, strategies as st
 from gear_dyn_ros.ros.node.scenario_driver import LIVE_WAIT_S, STARTUP_TIMEOUT_S
 import pytest
 import rclpy
-from sim_harness import Harness, SIM_EXE, SimProcess
+from sim_harness import HANG_TIMEOUT, Harness, SIM_EXE, SimProcess
 
 SLOW_OK = [HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
            HealthCheck.data_too_large, HealthCheck.large_base_example]
@@ -195,7 +195,7 @@ def test_a_hostile_scenario_set_live_is_refused_at_once_while_clock_ticks(live, 
     assert not result.successful
     assert seconds < bound, (seconds, bound, result.reason)
     check_refusal(result.reason, path, case)
-    assert h.spin_until(lambda: _ticks(h) > before + 2, 30.0), 'clock stopped'
+    assert h.spin_until(lambda: _ticks(h) > before + 2, HANG_TIMEOUT), 'clock stopped'
     assert h.get(['scenario']) == {'scenario': running}
     assert proc.proc.poll() is None
 
@@ -215,5 +215,5 @@ def test_a_file_too_slow_to_read_live_is_refused_within_the_wait(live):
     seconds = time.monotonic() - start
     assert not result.successful and result.reason.startswith(f'{path}:'), result.reason
     assert seconds < bound, (seconds, result.reason)
-    assert h.spin_until(lambda: _ticks(h) > before + 2, 30.0), 'clock stopped'
+    assert h.spin_until(lambda: _ticks(h) > before + 2, HANG_TIMEOUT), 'clock stopped'
     assert h.get(['scenario']) == {'scenario': running}

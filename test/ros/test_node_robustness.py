@@ -3,7 +3,9 @@ bounded cost, heavy sets do not freeze the node, start-up refuses what live refu
 record_path tells the truth, and a stall stays visible.
 
 The node is the installed ``sim`` executable (real process, real DDS, real services), except
-for the property test, which drives an in-process SimNode's one validation path.
+for the property test, which drives an in-process SimNode's one validation path.  It runs at
+real_time_factor 0 and is stepped in simulation time (``stop_time``): "the stream goes on"
+is a count of blocks and the sim-clock time of their last sample, never a wall-clock window.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 from gear_dyn_ros import contract
 from gear_dyn_ros.model import GearParams, spec
+from gear_dyn_ros.recording import cloud_decode
 from gear_dyn_ros.ros.node import pacing, sim_node
 from gear_dyn_ros.ros.settings import FoxgloveParameters, NodeSettings, RecordingSettings
 from hypothesis import given, HealthCheck, settings, strategies as st
@@ -26,7 +29,7 @@ import rclpy
 from rcl_interfaces.srv import DescribeParameters
 from rclpy.context import Context
 from rclpy.parameter import Parameter
-from sim_harness import Harness, SIM_EXE, SimProcess
+from sim_harness import HANG_TIMEOUT, Harness, SIM_EXE, SimProcess, START_TIMEOUT
 from std_srvs.srv import Trigger
 
 LIVE_CLASSES = (GearParams, NodeSettings)
@@ -57,9 +60,11 @@ def _bounds_cases():
 @pytest.fixture(scope='module')
 def node(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('robust')
-    # Slowed pacing: the extremes (1 MHz sample rate, 100 000 steps per period) still stream,
-    # without a Python subscriber on a loaded machine having to drain hundreds of MB/s.
-    proc = SimProcess(['-p', 'omega_h:=0.5', '-p', 'real_time_factor:=0.05'], tmp / 'sim.log')
+    # Stepped (_streaming): the extremes (200 kHz sample rate, 100 000 steps per period)
+    # stream a few chunks at a time, so a Python subscriber on a loaded machine never has to
+    # drain hundreds of MB/s, and nothing depends on how fast the machine is.
+    proc = SimProcess(['-p', 'omega_h:=0.5', '-p', 'real_time_factor:=0.0',
+                       '-p', 'paused:=true'], tmp / 'sim.log')
     rclpy.init()
     h = Harness('gear_dyn_robust_test', keys=('samples', 'diagnostics'))
     try:
@@ -80,13 +85,39 @@ def _plain(value):
     return values or Parameter('', Parameter.Type.DOUBLE_ARRAY, []).to_parameter_msg()
 
 
-def _streaming(h: Harness, blocks: int = 3, timeout: float = 60.0) -> bool:
+def _last_sample_time(h: Harness) -> float:
+    """Simulation time [s] of the newest sample received (0 before the first)."""
+    for data in reversed(h.received['samples']):
+        cloud = cloud_decode.decode(data)
+        if cloud.width:
+            return float(cloud.column('t')[-1])
+    return 0.0
+
+
+def _run_on(h: Harness, chunks: float) -> float:
+    """Let the node run ``chunks`` chunk durations past what it has streamed (and past the
+    previous stop) and hold there; the stop time [s].  Does not wait."""
+    cfg = h.get(['chunk_duration'])
+    stop = max(_last_sample_time(h), getattr(h, 'stop', 0.0)) + chunks * cfg['chunk_duration']
+    h.stop = stop
+    h.set_ok(stop_time=stop, paused=False)
+    return stop
+
+
+def _streaming(h: Harness, blocks: int = 3, timeout: float = HANG_TIMEOUT) -> bool:
+    """Step ``blocks`` chunks on in simulation time; True once ``blocks`` more blocks have
+    arrived and their last sample is within a sample period of the stop (sim-clock stamps).
+    A node that ran on by itself (``stop_time`` 0) is held where it is; the blocks it sent
+    meanwhile count.  The time-out only ends a hang."""
     n = len(h.received['samples'])
-    return h.spin_until(lambda: len(h.received['samples']) >= n + blocks, timeout)
+    stop = _run_on(h, blocks)
+    period = 1.0 / h.get(['sample_rate'])['sample_rate']
+    return h.spin_until(lambda: len(h.received['samples']) >= n + blocks
+                        and _last_sample_time(h) >= stop - period - 1e-9, timeout)
 
 
 def _status(h: Harness, name: str, start: int) -> DiagnosticStatus:
-    assert h.spin_until(lambda: len(h.received['diagnostics']) > start, 30.0)
+    assert h.spin_until(lambda: len(h.received['diagnostics']) > start, HANG_TIMEOUT)
     msg = h.messages('diagnostics')[-1]
     return next(s for s in msg.status if s.name == f'gear_dyn: {name}')
 
@@ -95,7 +126,7 @@ def test_describe_never_advertises_a_value_the_node_refuses(node):
     """Each end of each declared range is accepted live, and the node goes on streaming."""
     _, h, _ = node
     client = h.node.create_client(DescribeParameters, contract.NODE + '/describe_parameters')
-    assert client.wait_for_service(timeout_sec=30.0)
+    assert client.wait_for_service(timeout_sec=HANG_TIMEOUT)
     cases = _bounds_cases()
     names = sorted({n for n, _ in cases})
     described = h.call(client, DescribeParameters.Request(names=names)).descriptors
@@ -122,13 +153,15 @@ def test_heavy_set_keeps_services_answering(node):
     _, h, _ = node
     h.set_ok(steps_per_period=100000, omega_h=2.0)
     trigger = h.node.create_client(Trigger, contract.NODE + '/stop_recording')
-    assert trigger.wait_for_service(timeout_sec=30.0)
+    assert trigger.wait_for_service(timeout_sec=HANG_TIMEOUT)
+    n = len(h.received['samples'])
+    _run_on(h, 10)                  # 0.1 s of simulation: 1.5e7 steps to work through
     for _ in range(10):
         assert h.get(['steps_per_period'])['steps_per_period'] == 100000
-        reply = h.call(trigger, Trigger.Request(), timeout=10.0)
+        reply = h.call(trigger, Trigger.Request(), timeout=HANG_TIMEOUT)
         assert not reply.success and reply.message == 'not recording'
-    n = len(h.received['samples'])
-    assert h.spin_until(lambda: len(h.received['samples']) > n, 60.0), 'no block at all'
+    assert h.spin_until(lambda: len(h.received['samples']) > n, HANG_TIMEOUT), \
+        'no block at all'
     h.set_ok(steps_per_period=256, omega_h=0.5)
     assert _streaming(h)
 
@@ -148,7 +181,7 @@ def test_record_path_tells_the_truth(node):
     assert h.get(['record_path'])['record_path'] == ''
     start = h.node.create_client(Trigger, contract.NODE + '/start_recording')
     stop = h.node.create_client(Trigger, contract.NODE + '/stop_recording')
-    assert start.wait_for_service(timeout_sec=30.0)
+    assert start.wait_for_service(timeout_sec=HANG_TIMEOUT)
     cwd_files = set(os.listdir(os.getcwd()))
     reply = h.call(start, Trigger.Request())
     assert reply.success, reply.message
@@ -168,6 +201,7 @@ def test_a_stall_stays_visible_until_a_parameter_changes(node):
     """A set whose rest state diverges in its first step stays ERROR window after window."""
     _, h, _ = node
     h.set_ok(omega_h=0.01, steps_per_period=8, lambda_e=100.0)
+    h.set_ok(stop_time=0.0)         # running (not held), so that each window tries again
     seen = len(h.received['diagnostics'])
     levels = []
     for k in range(4):
@@ -176,7 +210,7 @@ def test_a_stall_stays_visible_until_a_parameter_changes(node):
     h.set_ok(omega_h=0.5, steps_per_period=256, lambda_e=0.3)
     seen = len(h.received['diagnostics'])
     assert h.spin_until(lambda: _status(h, 'dynamics', seen).level == DiagnosticStatus.OK,
-                        30.0)
+                        HANG_TIMEOUT)
     assert _streaming(h)
 
 
@@ -217,7 +251,7 @@ def test_unknown_keys_are_named_in_a_warning(tmp_path):
     proc = SimProcess(['--params-file', str(path), '-p', 'no_such:=1', '-p', 'paused:=true'],
                       tmp_path / 'sim.log')
     try:
-        deadline = time.monotonic() + 120.0
+        deadline = time.monotonic() + START_TIMEOUT
         while 'unknown parameter(s)' not in proc.log() and proc.proc.poll() is None \
                 and time.monotonic() < deadline:
             time.sleep(0.1)
@@ -313,13 +347,13 @@ def test_a_burst_of_parameter_requests_is_answered_in_full(node):
     # only 10 responses, and under load its own reader drops the rest of a burst.
     client = h.node.create_client(SetParameters, contract.NODE + '/set_parameters',
                                   qos_profile=qos_profile_parameters)
-    assert client.wait_for_service(timeout_sec=30.0)
+    assert client.wait_for_service(timeout_sec=HANG_TIMEOUT)
     futures = []
     for k in range(201):
         req = SetParameters.Request(parameters=[
             Parameter('zeta', value=0.08 + 1e-4 * (k % 7)).to_parameter_msg()])
         futures.append(client.call_async(req))
-    assert h.spin_until(lambda: all(f.done() for f in futures), 120.0), \
+    assert h.spin_until(lambda: all(f.done() for f in futures), HANG_TIMEOUT), \
         f'{sum(not f.done() for f in futures)} of 201 requests unanswered'
     assert all(f.result().results[0].successful for f in futures)
     h.set_ok(zeta=0.08)

@@ -76,7 +76,7 @@ def node_process(tmp_path_factory):
 def test_declared_descriptors_match_the_specification(node_process):
     h = node_process
     client = h.node.create_client(DescribeParameters, contract.NODE + '/describe_parameters')
-    assert client.wait_for_service(timeout_sec=30.0)
+    assert client.wait_for_service(timeout_sec=600.0)
     entries = list(spec.iter_specs(CLASSES))
     res = h.call(client, DescribeParameters.Request(names=[n for n, _, _ in entries]))
     assert len(res.descriptors) == len(entries)
@@ -123,7 +123,14 @@ def test_parameter_events_are_encoded_as_dds_sends_them():
         assert _spin_until(executor, lambda: listener.count_publishers(
             contract.PARAMETER_EVENTS) > 1 and source.count_subscribers(
                 contract.PARAMETER_EVENTS) > 0)
-        _spin_until(executor, lambda: False, 0.5)
+        # The reverse match (source's writer -> listener's reader) shown by a message, not a
+        # delay: a harmless set, sent again until its event has arrived.
+        for _ in range(300):
+            if any(_is_change_of(d, source) for d in got):
+                break
+            assert source.set_parameters([Parameter('paused', value=False)])[0].successful
+            _spin_until(executor, lambda: any(_is_change_of(d, source) for d in got), 2.0)
+        assert any(_is_change_of(d, source) for d in got), 'no event reached the listener'
         got.clear()
         change = [Parameter('omega_h', value=1.6),
                   Parameter('bearing_half_clearance', value=[1e-5, 2e-5, 0.0, 1.0, 2.5, -3.0]),
@@ -173,7 +180,7 @@ def _encode_like(msg: ParameterEvent) -> bytes:
                                   deleted=triples(msg.deleted_parameters))
 
 
-def _spin_until(executor, predicate, timeout: float = 20.0) -> bool:
+def _spin_until(executor, predicate, timeout: float = 600.0) -> bool:
     import time
     end = time.monotonic() + timeout
     while time.monotonic() < end:

@@ -16,7 +16,7 @@ from gear_dyn_ros.ros.node import sim_node, startup
 import pytest
 import rclpy
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
-from sim_harness import Harness, SIM_EXE, SimProcess
+from sim_harness import HANG_TIMEOUT, Harness, SIM_EXE, SimProcess
 
 NODE = '/' + contract.NODE_NAME
 Q = 'qos_overrides.' + NODE
@@ -100,7 +100,8 @@ def test_overrides_reach_the_publishers_without_a_false_warning(tmp_path: Path):
                        '-p', f'{Q}/mesh_state.publisher.durability:=transient_local',
                        '-p', f'{Q}/mesh_force.publisher.reliability:=best_effort',
                        '-p', 'qos_overrides./nope.publisher.depth:=5',
-                       '-p', 'real_time_factor:=0.05'], tmp_path / 'sim.log')
+                       '-p', 'real_time_factor:=0.0', '-p', 'paused:=true'],
+                      tmp_path / 'sim.log')
     h = Harness('gear_dyn_qos_test', keys=('diagnostics',))
     try:
         h.wait_ready()
@@ -108,7 +109,7 @@ def test_overrides_reach_the_publishers_without_a_false_warning(tmp_path: Path):
         def offered(topic):
             infos = h.node.get_publishers_info_by_topic(topic)
             return infos[0].qos_profile if infos else None
-        assert h.spin_until(lambda: offered(NODE + '/mesh_state') is not None, 30.0)
+        assert h.spin_until(lambda: offered(NODE + '/mesh_state') is not None, HANG_TIMEOUT)
         assert offered(NODE + '/mesh_state').durability == DurabilityPolicy.TRANSIENT_LOCAL
         assert offered(NODE + '/mesh_force').reliability == ReliabilityPolicy.BEST_EFFORT
         assert offered(NODE + '/samples').durability == DurabilityPolicy.VOLATILE
@@ -117,7 +118,7 @@ def test_overrides_reach_the_publishers_without_a_false_warning(tmp_path: Path):
                         f'{Q}/mesh_state.publisher.durability'])
         assert values == {f'{Q}/samples.publisher.depth': 200,
                           f'{Q}/mesh_state.publisher.durability': 'transient_local'}
-        deadline = time.monotonic() + 30.0
+        deadline = time.monotonic() + HANG_TIMEOUT
         while 'unknown parameter(s)' not in proc.log() and time.monotonic() < deadline:
             time.sleep(0.1)
     finally:

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 import rclpy
 from gear_dyn_ros.recording import cloud_decode
-from sim_harness import Harness, SimProcess, stamp_ns, start_listener
+from sim_harness import HANG_TIMEOUT, Harness, SimProcess, stamp_ns, start_listener
 
 OVERRIDES = {'omega_h': 0.5}
 WINDOW_S = 4.0          # wall seconds over which the achieved factor is measured
@@ -62,6 +62,12 @@ def _timing(msg):
     raise AssertionError('no timing status')
 
 
+def _newest_sample_ns(h: Harness) -> float:
+    """Simulation time [ns] of the last sample of the newest block received."""
+    data = h.received['samples']
+    return float(cloud_decode.decode(data[-1]).column('t')[-1]) * 1e9 if data else -1.0
+
+
 def test_real_time_factor_one_streams_on_the_sim_clock(live, capsys):
     """Deterministic checks only: blocks gap-free on the sample grid, every sample the node
     counts in /diagnostics received, /clock complete.  The achieved factor and the lead over
@@ -69,13 +75,21 @@ def test_real_time_factor_one_streams_on_the_sim_clock(live, capsys):
     and measured by bench/bench_node.py."""
     proc, h = live
     listener = start_listener(WINDOW_S + 4.0)
-    assert h.spin_until(lambda: len(h.received['samples']) > 0, 60.0), proc.log()[-2000:]
-    h.spin_for(2.0)             # past start-up, listener matched
+    assert h.spin_until(lambda: len(h.received['samples']) > 0, HANG_TIMEOUT), \
+        proc.log()[-2000:]
+    # Past start-up: the listener's subscription is in the graph beside this one (a count).
+    blocks_topic = contract.resolve(contract.TOPICS['samples'][0])
+    assert h.spin_until(lambda: h.node.count_subscribers(blocks_topic) >= 2, HANG_TIMEOUT)
     first = len(h.received['samples'])
     n_diag = len(h.received['diagnostics'])
     n_clock = len(h.received['clock'])
-    assert h.spin_until(lambda: len(h.received['diagnostics']) >= n_diag + 2, 60.0)
-    h.spin_for(0.2)
+    assert h.spin_until(lambda: len(h.received['diagnostics']) >= n_diag + 2, HANG_TIMEOUT)
+    # The window ends at the last of these reports; the blocks and /clock ticks up to its
+    # stamp (simulation time) are waited for, not a wall-clock interval.
+    n_window = len(h.received['diagnostics']) - n_diag
+    s_end = stamp_ns(h.messages('diagnostics', n_diag)[n_window - 1].header.stamp)
+    assert h.spin_until(lambda: _newest_sample_ns(h) >= s_end and h.received['clock']
+                        and stamp_ns(h.messages('clock')[-1].clock) >= s_end, HANG_TIMEOUT)
     blocks = h.messages('samples', first)
     arrivals = np.array(h.arrival['samples'][first:first + len(blocks)])
     stamps = np.array([stamp_ns(b.header.stamp) for b in blocks])
@@ -90,7 +104,7 @@ def test_real_time_factor_one_streams_on_the_sim_clock(live, capsys):
     np.testing.assert_allclose(t, (k0 + np.arange(len(t))) * 1e9 / rate, rtol=0, atol=1.0)
     # The node's own totals: samples published between two /diagnostics are the samples
     # received with stamps in between (the diagnostics stamp is the simulation time).
-    diags = [_timing(m) for m in h.messages('diagnostics', n_diag)]
+    diags = [_timing(m) for m in h.messages('diagnostics', n_diag)[:n_window]]
     (s1, v1), (s2, v2) = diags[0], diags[-1]
     # (a diagnostics stamp may fall inside the sample period just before the first block we
     # kept: no grid sample lies between, so the counts below still cover the window)
@@ -107,7 +121,7 @@ def test_real_time_factor_one_streams_on_the_sim_clock(live, capsys):
     ahead = (stamps - stamps[0]) * 1e-9 - (arrivals - arrivals[0])
     achieved = (stamps[-1] - stamps[0]) * 1e-9 / (arrivals[-1] - arrivals[0])
     reported = [float(v['real_time_factor_achieved']) for _, v in diags]
-    counts = json.loads(listener.communicate(timeout=60)[0])
+    counts = json.loads(listener.communicate(timeout=HANG_TIMEOUT)[0])
     with capsys.disabled():
         print(f'\n  listener received {counts}')
         print(f'  achieved real-time factor {achieved:.4f} over {arrivals[-1] - arrivals[0]:.2f}'

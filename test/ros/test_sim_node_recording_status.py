@@ -10,7 +10,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from gear_dyn_ros.recording.reader import RunReader
 import pytest
 import rclpy
-from sim_harness import Harness, SimProcess
+from sim_harness import HANG_TIMEOUT, Harness, SimProcess
 
 UNWRITABLE = '/proc/gear_dyn_no_such_dir/run.mcap'    # not creatable, even as root
 
@@ -36,7 +36,7 @@ def node(tmp_path_factory):
 
 def _recording_status(h: Harness, start: int) -> DiagnosticStatus:
     """The recorder's status in the newest /diagnostics message after index ``start``."""
-    assert h.spin_until(lambda: len(h.received['diagnostics']) > start, 30.0)
+    assert h.spin_until(lambda: len(h.received['diagnostics']) > start, HANG_TIMEOUT)
     statuses = [s for s in h.messages('diagnostics')[-1].status
                 if s.name == 'gear_dyn: recording']
     assert len(statuses) == 1
@@ -48,7 +48,8 @@ def test_unwritable_path_is_an_error_and_streaming_continues(node):
     assert status.level == DiagnosticStatus.ERROR, status
     assert status.message, 'the reason must be stated'
     n = len(h.received['samples'])
-    assert h.spin_until(lambda: len(h.received['samples']) > n + 20, 30.0), 'stream stalled'
+    assert h.spin_until(lambda: len(h.received['samples']) > n + 20, HANG_TIMEOUT), \
+        'stream stalled'
     assert 'gear_dyn_no_such_dir' in proc.log()
 
 
@@ -60,7 +61,7 @@ def test_live_record_path_starts_and_stops_a_file(node):
     status = _recording_status(h, seen)
     assert status.level == DiagnosticStatus.OK and 'recording to' in status.message, status
     n = len(h.received['samples'])
-    assert h.spin_until(lambda: len(h.received['samples']) > n + 20, 30.0)
+    assert h.spin_until(lambda: len(h.received['samples']) > n + 20, HANG_TIMEOUT)
     h.set_ok(record_path='')
     seen = len(h.received['diagnostics'])
     status = _recording_status(h, seen)

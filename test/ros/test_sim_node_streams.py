@@ -11,8 +11,14 @@ node and the reference in lockstep.
 
 The batched topics (~/samples, ~/poincare, ~/events, ~/daq/*) are one PointCloud2 per chunk;
 they are read through rclpy's deserialisation and the rclpy-free cloud decoder, and compared
-with the reference in float64, bit for bit (times included).  Segments that check events
-run at PACED_RTF as before; one segment checks the blocks at real_time_factor 0.
+with the reference in float64, bit for bit (times included).  Segments run at
+real_time_factor 0 (SEGMENT_RTF) and are waited for by counts: the blocks the reference
+produced, its Poincare points and events, and the node's own totals (``messages_<key>`` of the
+/diagnostics report that says it holds at the segment's end).  Every writer keeps 2 s of its
+topic at the highest rate (contract.topics), far more than a segment here sends, so a slow
+reader on a busy machine is late, never short.  Only the bad-values test keeps a paced
+segment (PACED_RTF), so that its refusals arrive while the node streams; the divergence test
+has its real-time stretch.
 """
 
 import math
@@ -33,13 +39,15 @@ import pytest
 from rcl_interfaces.msg import ParameterType
 import rclpy
 from gear_dyn_ros.ros.node.sim_node import message_class as sim_message_class
-from sim_harness import Harness, raw_param, SIM_EXE, SimProcess, stamp_ns, wait_exit
+from sim_harness import (HANG_TIMEOUT, Harness, raw_param, SIM_EXE, SimProcess, stamp_ns,
+                         wait_exit)
 
 SAMPLE_RATE = 51200.0
 LIVE_RATE = 200.0               # set with -p: anti-alias decimated by 256
 CLOCK_RATE = 100.0
 FILE_DAMPING = 0.06             # set through our own --params-file
-PACED_RTF = 0.4
+PACED_RTF = 0.4                 # a stream that lasts while a test sends it requests
+SEGMENT_RTF = 0.0               # every other segment: as fast as possible, waited on counts
 
 
 class Reference:
@@ -94,7 +102,7 @@ class Run:
         self.t = 0.0
         self.block_cache = []
 
-    def run_to(self, stop: float, rtf: float = PACED_RTF, lossless: bool = True,
+    def run_to(self, stop: float, rtf: float = SEGMENT_RTF, lossless: bool = True,
                **changes) -> None:
         """Apply ``changes`` (held), then integrate to ``stop`` on both sides and collect.
 
@@ -108,12 +116,13 @@ class Run:
                                        if k in GearParams.__dataclass_fields__})
             self.ref.follow_limit()
         self.h.set_ok(real_time_factor=rtf)
+        self.n_diag = len(self.h.received['diagnostics'])
         self.h.set_ok(stop_time=stop, paused=False)
         t0 = self.t
         self.ref.advance_to(stop)
         self.t = stop
         n_expected = sum(len(s) for s in self.ref.samples)
-        got = self.wait(lambda: self.n_samples() >= n_expected, 120.0)
+        got = self.wait(lambda: self.n_samples() >= n_expected, HANG_TIMEOUT)
         assert got, (self.n_samples(), n_expected, self.proc.log()[-2000:])
         if lossless:
             self.settle(t0)
@@ -122,15 +131,13 @@ class Run:
 
     def drain(self) -> None:
         """After a lossy segment: take what is still queued before the next segment starts,
-        so that its flood cannot push the next segment's events out of the writer's history.
-        (Nothing is asserted on these counts.)"""
-        counts = None
-        while True:
-            now = {k: len(v) for k, v in self.h.received.items() if k != 'diagnostics'}
-            if now == counts:
-                return
-            counts = now
-            self.h.spin_for(0.5)
+        so that its flood cannot push the next segment's events out of the writer's history:
+        until every topic holds what the node reports sent when it held at the segment's end
+        (its /diagnostics totals; nothing is asserted on these counts)."""
+        totals = self.h.wait_held(self.t, self.n_diag)
+        keys = [k for k in self.h.received
+                if k != 'diagnostics' and f'messages_{k}' in totals]
+        self.h.wait_sent(totals, keys)
 
     def settle(self, t_from: float) -> None:
         """Wait until every Poincare point and event of [t_from, t) the reference produced
@@ -155,8 +162,8 @@ class Run:
                         inside &= ~np.isin(c['kind'].astype(np.int64), TACHO_KINDS)
                     got[key] += int(np.count_nonzero(inside))
             return got['poincare'] >= want_p and got['events'] >= want_e
-        assert self.wait(arrived, 60.0), ('Poincare points or events missing', got,
-                                          (want_p, want_e), lo, hi)
+        assert self.wait(arrived, HANG_TIMEOUT), ('Poincare points or events missing', got,
+                                                  (want_p, want_e), lo, hi)
 
     def wait(self, predicate, timeout: float) -> bool:
         """Spin in 0.2 s slices (every callback that is ready), testing between slices."""
@@ -298,7 +305,7 @@ def test_live_streams_are_the_anti_aliased_full_rate_samples(run):
     assert len(t) > 20
     # DDS orders nothing across topics: the last live messages may follow the last block
     live_keys = ('mesh_state', 'mesh_force', 'pinion_accel', 'gear_accel')
-    run.wait(lambda: all(len(run.h.received[k]) >= len(t) for k in live_keys), 30.0)
+    run.wait(lambda: all(len(run.h.received[k]) >= len(t) for k in live_keys), HANG_TIMEOUT)
     states = run.h.messages('mesh_state')
     assert len(states) == len(t), 'reliable live stream: every sample'
     np.testing.assert_array_equal([stamp_ns(m.header.stamp) for m in states],
@@ -495,7 +502,7 @@ def test_as_fast_as_possible_blocks_are_lossless(run):
     run.run_to(t0 + 0.5, rtf=0.0, lossless=False)
     assert_blocks_equal_reference(run)
     assert len(run.h.received['samples']) > n_blocks
-    assert run.wait(lambda: _segment_events(run, t0), 30.0)
+    assert run.wait(lambda: _segment_events(run, t0), HANG_TIMEOUT)
     # Events still flow at full speed (reliable, but the writer's history may drop some):
     # every one received in the segment is one of the reference's.
     ref = {(round(t * 1e9), KIND_NAMES[int(k)])
@@ -551,7 +558,7 @@ def test_bad_values_rejected_and_stream_continues(run):
     run.ref.advance_to(t_start + 0.4)
     run.t = t_start + 0.4
     n_expected = sum(len(s) for s in run.ref.samples)
-    assert run.wait(lambda: run.n_samples() >= n_expected, 120.0)
+    assert run.wait(lambda: run.n_samples() >= n_expected, HANG_TIMEOUT)
     run.settle(t_start)
     assert_blocks_equal_reference(run)              # no gap, simulation untouched
     _assert_events_equal(run, t_start)
@@ -576,7 +583,7 @@ def test_pinion_torque_and_f_m_stay_consistent(run):
     assert got['f_m'] == pytest.approx(40.0 / per_f_m, rel=1e-12)
     atomic = run.h.node.create_client(SetParametersAtomically,
                                       contract.NODE + '/set_parameters_atomically')
-    assert atomic.wait_for_service(timeout_sec=30.0)
+    assert atomic.wait_for_service(timeout_sec=HANG_TIMEOUT)
 
     def both(f_m, torque):
         req = SetParametersAtomically.Request(parameters=[
@@ -608,13 +615,15 @@ def test_every_topic_reaches_reliable_and_best_effort_subscribers(run):
                     depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True))
             be.received[key + '_be'] = []
             be.arrival[key + '_be'] = []
-        be.spin_for(1.5)
+        # Matched with every publisher before the segment starts (counts, not a delay).
+        assert be.spin_until(lambda: all(sub.get_publisher_count() >= 1 for sub in be._subs),
+                             HANG_TIMEOUT)
         n_diag = len(run.h.received['diagnostics'])
         t0 = run.t
-        run.h.set_ok(real_time_factor=PACED_RTF, stop_time=run.t + 0.6, paused=False)
+        run.h.set_ok(real_time_factor=SEGMENT_RTF, stop_time=run.t + 0.6, paused=False)
         run.ref.advance_to(run.t + 0.6)
         run.t += 0.6
-        end = time.monotonic() + 60.0
+        end = time.monotonic() + HANG_TIMEOUT
         while time.monotonic() < end and not all(
                 be.received[k + '_be'] for k in contract.TOPICS):
             be.spin_for(0.1)
@@ -622,18 +631,15 @@ def test_every_topic_reaches_reliable_and_best_effort_subscribers(run):
         for key in contract.TOPICS:
             assert be.received[key + '_be'], f'best effort got nothing on {key}'
             assert run.h.received[key], f'reliable got nothing on {key}'
-        run.h.spin_until(lambda: len(run.h.received['diagnostics']) > n_diag + 2, 10.0)
         run.settle(t0)
-        n_diag = len(run.h.received['diagnostics'])       # one sent after the last data
-        assert run.h.spin_until(lambda: len(run.h.received['diagnostics']) > n_diag, 10.0)
-        diag = run.h.messages('diagnostics')[-1]
-        timing = next(st for st in diag.status if st.name.endswith(': timing'))
-        totals = {kv.key: kv.value for kv in timing.values}
+        # The report that says the node holds at the segment's end was sent after its last
+        # data: its totals are final.
+        totals = run.h.wait_held(run.t, n_diag)
         keys = [k for k in contract.TOPICS if k not in ('diagnostics', 'clock')]
         # The totals may count messages still in flight on other topics (no order across
         # topics): wait for them, then the counts must be equal.
         run.h.spin_until(lambda: all(len(run.h.received[k]) >= int(totals[f'messages_{k}'])
-                                     for k in keys), 30.0)
+                                     for k in keys), HANG_TIMEOUT)
         for key in keys:
             assert int(totals[f'messages_{key}']) == len(run.h.received[key]), key
         assert_blocks_equal_reference(run)
@@ -683,13 +689,14 @@ def test_impacts_at_the_papers_light_and_heavy_load(run, capsys):
     run.run_to(run.t + 0.02, omega_h=1.0, lambda_e=0.3)
 
 
+def _levels(msg):
+    return {st.name: (ord(st.level) if isinstance(st.level, bytes) else st.level,
+                      st.message, {kv.key: kv.value for kv in st.values})
+            for st in msg.status}
+
+
 def _diagnostic_levels(run: Run, start: int):
-    out = []
-    for msg in run.h.messages('diagnostics', start):
-        out.append({st.name: (ord(st.level) if isinstance(st.level, bytes) else st.level,
-                              st.message, {kv.key: kv.value for kv in st.values})
-                    for st in msg.status})
-    return out
+    return [_levels(msg) for msg in run.h.messages('diagnostics', start)]
 
 
 def test_divergence_is_reported_reset_and_streaming_continues(run):
@@ -711,7 +718,7 @@ def test_divergence_is_reported_reset_and_streaming_continues(run):
     assert np.abs(p).max() <= 1.5 * limit
     run.h.spin_until(lambda: any(
         d[f'{contract.NODE_NAME}: dynamics'][0] == 2 for d in _diagnostic_levels(run, n_diag)),
-        5.0)
+        HANG_TIMEOUT)
     levels = _diagnostic_levels(run, n_diag)
     dyn = [d[f'{contract.NODE_NAME}: dynamics'] for d in levels]
     assert any(lvl == 2 and 'divergence' in message for lvl, message, _ in dyn), dyn
@@ -719,15 +726,22 @@ def test_divergence_is_reported_reset_and_streaming_continues(run):
     assert 'numerical divergence' in log and "'epsilon': 0.95" in log, log[-2000:]
     # Back to the paper's parameters: healthy again (the reference kept in lockstep, so that
     # the tests after this one compare as before).
-    stop = run.t + 2.5
-    run.h.set_ok(real_time_factor=1.0, stop_time=stop)
+    start, stop = run.t, run.t + 2.5
     n_diag = len(run.h.received['diagnostics'])
-    run.h.spin_until(lambda: len(run.h.received['diagnostics']) >= n_diag + 2, 10.0)
-    last = _diagnostic_levels(run, n_diag)[-1][f'{contract.NODE_NAME}: dynamics']
+    run.n_diag = n_diag
+    run.h.set_ok(real_time_factor=1.0, stop_time=stop)
+
+    def windows():
+        """Reports stamped after the healthy stretch began (sim-clock stamps): the second
+        one's window lies wholly inside it."""
+        return [m for m in run.h.messages('diagnostics', n_diag)
+                if stamp_ns(m.header.stamp) > round(start * 1e9)]
+    assert run.h.spin_until(lambda: len(windows()) >= 2, HANG_TIMEOUT)
+    last = _levels(windows()[1])[f'{contract.NODE_NAME}: dynamics']
     run.ref.advance_to(stop)
     run.t = stop
     n_expected = sum(len(s) for s in run.ref.samples)
-    assert run.wait(lambda: run.n_samples() >= n_expected, 120.0)
+    assert run.wait(lambda: run.n_samples() >= n_expected, HANG_TIMEOUT)
     run.drain()         # at real time, ~22 000 points and events per second: some are lost
     assert_blocks_equal_reference(run)
     assert last[0] == 0, last
