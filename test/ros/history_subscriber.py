@@ -2,10 +2,12 @@
 
     python history_subscriber.py DEPTH
 
-Prints 'ready' once matched, then one JSON line (blocks received and the first sample index of
-each, so the test can check that nothing is missing or repeated) on SIGINT, or once told the
-number of blocks sent (a line on stdin): after that many arrived and SETTLE_S more (a repeat
-would then show), or after REPAIR_TIMEOUT_S without them (the missing ones stay missing).
+Prints 'ready' once matched (its reader matched with the node's writer, and a /diagnostics
+report of the node received: the reverse match shown by a message, not a delay), then one
+JSON line (blocks received and the first sample index of each, so the test can check that
+nothing is missing or repeated) on SIGINT, or once told the number of blocks sent (a line on
+stdin): after that many arrived and SETTLE_S more (a repeat would then show), or after
+REPAIR_TIMEOUT_S without them (the missing ones stay missing).
 """
 
 import json
@@ -18,11 +20,12 @@ from gear_dyn_ros import contract
 from gear_dyn_ros.recording import cloud_decode
 import rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import PointCloud2
 
 RATE = 51200.0
 SETTLE_S = 0.5
-REPAIR_TIMEOUT_S = 30.0
+REPAIR_TIMEOUT_S = 300.0        # an upper bound only: it reports as soon as all arrived
 
 
 def main() -> None:
@@ -31,15 +34,14 @@ def main() -> None:
     signal.signal(signal.SIGINT, lambda *a: stop.append(1))
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = rclpy.create_node('gear_dyn_history_subscriber')
-    blocks = []
-    node.create_subscription(
+    blocks, reports = [], []
+    sub = node.create_subscription(
         PointCloud2, contract.absolute('samples'), blocks.append,
         QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                    reliability=ReliabilityPolicy.RELIABLE), raw=True)
-    topic = contract.absolute('samples')
-    while node.count_publishers(topic) < 1 and not stop:
+    node.create_subscription(DiagnosticArray, '/diagnostics', reports.append, 10, raw=True)
+    while (sub.get_publisher_count() < 1 or not reports) and not stop:
         rclpy.spin_once(node, timeout_sec=0.1)
-    time.sleep(1.0)
     print('ready', flush=True)
     want, deadline = None, None
     while not stop:

@@ -16,7 +16,7 @@ from gear_dyn_ros.ros.settings import NodeSettings
 import numpy as np
 import pytest
 import rclpy
-from sim_harness import Harness, SimProcess, wait_exit
+from sim_harness import HANG_TIMEOUT, Harness, SimProcess, wait_exit
 
 SPECS = spec.specs(NodeSettings)
 PER_CHUNK = ('samples', 'poincare', 'events', 'daq')
@@ -89,13 +89,13 @@ def run_paused_subscriber(tmp_path, extra_args=(), pause_s: float = PAUSE_S):
         def held() -> bool:
             return 'holding at stop_time' in proc.log()
 
-        assert h.spin_until(held, 300.0), proc.log()[-2000:]
+        assert h.spin_until(held, HANG_TIMEOUT), proc.log()[-2000:]
         n_diag = len(h.received['diagnostics'])
-        assert h.spin_until(lambda: len(h.received['diagnostics']) > n_diag + 2, 30.0)
+        assert h.spin_until(lambda: len(h.received['diagnostics']) > n_diag + 2, HANG_TIMEOUT)
         sent = int(_timing_totals(h)['messages_samples'])
         # Repairs (resent on NACKs, heartbeats every few s): the subscriber waits for all
         # `sent` blocks, up to its REPAIR_TIMEOUT_S, then reports.
-        out, _ = sub.communicate(f'{sent}\n', timeout=120)
+        out, _ = sub.communicate(f'{sent}\n', timeout=HANG_TIMEOUT)
         return sent, json.loads(out.strip().splitlines()[-1])
     finally:
         if sub.poll() is None:

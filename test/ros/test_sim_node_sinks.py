@@ -82,7 +82,8 @@ def unpadded(data: bytes, length: int) -> bytes:
     return data
 
 
-def spin_until(ex, predicate, timeout=60.0):
+def spin_until(ex, predicate, timeout=600.0):
+    """Spin until ``predicate()``; the time-out only ends a hang."""
     import time
     end = time.monotonic() + timeout
     while time.monotonic() < end and not predicate():
@@ -96,7 +97,9 @@ def test_sinks_get_the_published_bytes_and_parameter_changes(setup):
     node.add_sink(broken)
     node.add_sink(sink)
     spin_until(ex, lambda: listener.count_publishers('/gear_dyn/samples') > 0)
-    spin_until(ex, lambda: False, 1.0)
+    # Every reader of the listener matched with its writer (counts, not a 1 s settle).
+    assert spin_until(ex, lambda: all(sub.get_publisher_count() >= 1
+                                      for sub in listener.subscriptions))
     result = node.set_parameters([Parameter('stop_time', value=0.05),
                                   Parameter('paused', value=False)])
     assert all(r.successful for r in result)
@@ -105,7 +108,11 @@ def test_sinks_get_the_published_bytes_and_parameter_changes(setup):
     ok = spin_until(ex, lambda: len(got['samples']) >= 5
                     and len(got['samples']) == sum(m[0] == sample_topic for m in sink.messages))
     assert ok
-    spin_until(ex, lambda: False, 0.5)
+    # Held at stop_time, then every block the sinks got has come over DDS too (counts: the
+    # node streamed on while the first ones were checked, and DDS lags on a busy machine).
+    assert spin_until(ex, lambda: node.simulator.t >= 0.05 - 1e-9)
+    assert spin_until(ex, lambda: len(got['samples'])
+                      == sum(m[0] == sample_topic for m in sink.messages))
     # The broken sink was called once, then dropped and closed; streaming went on.
     assert broken.calls == 1 and broken.closed == 1
     by_topic = {}
@@ -152,7 +159,7 @@ def test_sinks_get_the_published_bytes_and_parameter_changes(setup):
     node.set_parameters([Parameter('stop_time', value=0.08)])
     # The node went on streaming (over DDS), the removed sink got none of it.
     assert spin_until(ex, lambda: node.simulator.t >= 0.08 - 1e-9)
-    spin_until(ex, lambda: False, 0.2)
+    spin_until(ex, lambda: len(got['samples']) > n_dds)
     assert len(got['samples']) > n_dds
     assert len(sink.messages) == n
 

@@ -731,13 +731,14 @@ def test_divergence_is_reported_reset_and_streaming_continues(run):
     run.n_diag = n_diag
     run.h.set_ok(real_time_factor=1.0, stop_time=stop)
 
-    def windows():
-        """Reports stamped after the healthy stretch began (sim-clock stamps): the second
-        one's window lies wholly inside it."""
+    def late():
+        """Reports stamped 1.5 s or more into the healthy stretch (sim-clock stamps): at real
+        time a 1 s window spans about 1 s of simulation (less when the node falls behind),
+        so the first one's lies past the recovery's transient, however slow the machine."""
         return [m for m in run.h.messages('diagnostics', n_diag)
-                if stamp_ns(m.header.stamp) > round(start * 1e9)]
-    assert run.h.spin_until(lambda: len(windows()) >= 2, HANG_TIMEOUT)
-    last = _levels(windows()[1])[f'{contract.NODE_NAME}: dynamics']
+                if stamp_ns(m.header.stamp) >= round((start + 1.5) * 1e9)]
+    assert run.h.spin_until(lambda: late(), HANG_TIMEOUT)
+    last = _levels(late()[0])[f'{contract.NODE_NAME}: dynamics']
     run.ref.advance_to(stop)
     run.t = stop
     n_expected = sum(len(s) for s in run.ref.samples)
