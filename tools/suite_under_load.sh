@@ -7,8 +7,8 @@
 # this repository at that commit, in a temp directory of its own (removed afterwards; the
 # logs are kept).  Runs 2-4 have two `yes >/dev/null` processes beside them, started just
 # before and killed just after each run (and by the trap, whatever ends the script).  The
-# result is a markdown table on stdout, for docs/explanation/testing.md ("Holding on a busy machine"); the
-# check is: every loaded run passes, each within 3x the quiet run's wall time.
+# result is a markdown table on stdout, for docs/explanation/testing.md ("Holding on a busy
+# machine"); the check is: every loaded run passes, each within 3x the quiet run's wall time.
 #
 # It takes the machine for 20-60 minutes: run it when nobody else needs the CPUs.
 # Exit status: 0 if the check holds, 1 if not.
