@@ -17,10 +17,10 @@ import sys
 from typing import List, Tuple
 
 # In the order a user meets them: record, replay and repair, analyse, explore, check.
-EXECUTABLES: Tuple[str, ...] = ('replay', 'recover', 'analyze', 'bifurcation', 'atlas',
+EXECUTABLES: Tuple[str, ...] = ('sim', 'replay', 'recover', 'analyze', 'bifurcation', 'atlas',
                                 'reproduce', 'scenario', 'describe')
 # Executables named in setup.py whose parser is not (yet) buildable without running them.
-NOT_IN_REFERENCE: Tuple[str, ...] = ('sim',)
+NOT_IN_REFERENCE: Tuple[str, ...] = ()
 HELP_WIDTH = 96     # columns of the help text (argparse would take the terminal's)
 
 EXIT_CODES = (

@@ -17,6 +17,9 @@ from typing import Any, List, Optional, Sequence
 from .common import EXIT_BAD_INPUT, exits_2, fail, float_in, Parser
 
 EXIT_UNREPLAYABLE = 1
+# DDS discovery of a new participant's publishers takes a moment: without a wait, a listener
+# that already runs misses the first messages of a fast replay.
+DISCOVERY_WAIT_S = 2.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,7 +37,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--delay', type=float_in(0.0), default=0.0,
                    help='wall seconds to wait after creating the publishers')
     p.add_argument('--wait-subscribers', type=float_in(0.0), default=0.0, metavar='TIMEOUT',
-                   help='wait up to TIMEOUT s until every publisher has a subscriber')
+                   help='wait up to TIMEOUT s until every replayed topic (but '
+                   '/parameter_events) has a subscriber, naming the ones it waits for')
+    p.add_argument('--discovery-wait', type=float_in(0.0), default=DISCOVERY_WAIT_S,
+                   metavar='S', help='without --wait-subscribers: wait up to S s for '
+                   'listeners that already run to be matched, ending early once every '
+                   f'replayed topic has one (default {DISCOVERY_WAIT_S:g}; 0: start at once)')
     p.add_argument('--clock-rate', type=float_in(0.0), default=100.0,
                    help='Hz of the synthesised /clock when the file has none (default 100; '
                    '0: none)')
@@ -63,10 +71,10 @@ def misfit(run: Any, args: argparse.Namespace) -> Optional[str]:
 
 @exits_2('replay')
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    from rclpy.utilities import remove_ros_args
     from ..ros.replay import open_recording, ReplayError, StopFlag, stop_on_signals
     stop = StopFlag()
-    stop_on_signals(stop)
+    stop_on_signals(stop)               # first: from here on a signal only asks to stop
+    from rclpy.utilities import remove_ros_args
     full: List[str] = ['replay', *(sys.argv[1:] if argv is None else argv)]
     args = build_parser().parse_args(remove_ros_args(args=full)[1:])
     try:
@@ -87,7 +95,7 @@ def _play(full: List[str], args: argparse.Namespace, run: Any, stop: Any) -> int
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     from ..recording.reader import McapReadError
-    from ..ros.replay import RCLError, ReplayError, ReplayNode
+    from ..ros.replay import describe, RCLError, ReplayError, ReplayNode
     try:
         rclpy.init(args=full, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: B902 - bad --ros-args, rcl errors: one line, no trace
@@ -102,9 +110,13 @@ def _play(full: List[str], args: argparse.Namespace, run: Any, stop: Any) -> int
                             clock_rate=args.clock_rate, no_clock=args.no_clock, stop=stop,
                             allow_truncated=args.allow_truncated, run_reader=run)
         log = replay.node.get_logger()
-        if args.wait_subscribers > 0 and not replay.wait_for_subscribers(args.wait_subscribers):
-            if not stop.is_set():
-                log.warning('not every topic has a subscriber; replaying anyway')
+        if args.wait_subscribers > 0:
+            missing = replay.wait_for_subscribers(args.wait_subscribers)
+            if missing and not stop.is_set():
+                log.warning(f'no subscriber on {describe(missing)} after '
+                            f'{args.wait_subscribers:g} s; replaying anyway')
+        elif args.discovery_wait > 0:
+            replay.wait_for_subscribers(args.discovery_wait, report=False)
         if args.delay > 0:
             stop.wait(args.delay)
         t0 = time.monotonic()

@@ -13,27 +13,79 @@ that the parent ignores (``nohup``) stays ignored.
 
 from __future__ import annotations
 
+import argparse
 import faulthandler
 import signal
 import sys
-from typing import Any, List, Optional, Sequence
-
-import rclpy
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.signals import SignalHandlerOptions
+from typing import Any, List, Optional, Sequence, Tuple
 
 from .. import contract
-from ..model.params_file import default_params_file
-from ..ros.node import startup
-from ..ros.node.sim_node import SETTINGS, SimNode
+from .common import Parser
 
-RCLError = _rclpy.RCLError
+# rclpy, the model and the node are imported by main() once its signal handler is in place
+# (and never by build_parser(), which the CLI reference calls).
+HELP_FLAGS = ('-h', '--help')
+
+USAGE = 'sim [-h] [--ros-args [-p NAME:=VALUE] [--params-file FILE] [-r FROM:=TO] ...]'
+EPILOG = """\
+ROS arguments (after --ros-args; later ones win):
+  -p NAME:=VALUE          set a parameter (SI units), e.g. -p omega_h:=1.6
+  --params-file FILE      a ROS parameter file (the node's section or /**); the installed
+                          config/gear_params.yaml is read before every other file
+  -r __ns:=/rig1          put the node in a namespace (its topics move with it)
+  -r __node:=gd2          rename the node (topics, services, /diagnostics names follow)
+  -r FROM:=TO             remap a topic, e.g. -r /gear_dyn/daq:=/rig1/daq; recordings hold
+                          the remapped names
+  --log-level LEVEL       debug, info, warn, error or fatal
+
+The parameters, their units and ranges: docs/parameters.md.
+SIGINT, SIGTERM, SIGHUP, SIGUSR1, SIGUSR2 and SIGQUIT end the node in order (exit 0): a
+running recording is closed with its summary and index. Bad parameters: one line, exit 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The node's own command line: no options but --help; the rest are ROS arguments."""
+    return Parser(prog='sim', usage=USAGE, epilog=EPILOG,
+                  formatter_class=argparse.RawDescriptionHelpFormatter,
+                  description='Run the gear_dyn node: integrate the gear-pair model in real '
+                  'time (or as fast as possible)\nand stream it as ROS 2 messages, with an '
+                  'optional MCAP recording and Foxglove server.')
+
+
+def _split(argv: Sequence[str]) -> Tuple[List[str], List[str]]:
+    """(arguments outside ``--ros-args ... [--]`` blocks, those inside), after argv[0]."""
+    plain: List[str] = []
+    ros: List[str] = []
+    inside = False
+    for arg in argv[1:]:
+        if arg == '--ros-args':
+            inside = True
+        elif arg == '--' and inside:
+            inside = False
+        else:
+            (ros if inside else plain).append(arg)
+    return plain, ros
+
+
+def plain_arguments(argv: Sequence[str]) -> List[str]:
+    """The arguments outside ``--ros-args ... [--]`` blocks (after the program name)."""
+    return _split(argv)[0]
+
+
+def ros_arguments(argv: Sequence[str]) -> List[str]:
+    """The arguments inside ``--ros-args ... [--]`` blocks."""
+    return _split(argv)[1]
+
+
+def wants_help(argv: Sequence[str]) -> bool:
+    """``sim --help`` and ``sim --ros-args --help`` (which rcl does not know) ask for usage."""
+    plain, ros = _split(argv)
+    return any(a in HELP_FLAGS for a in plain + ros)
 
 
 def with_default_params_file(argv: List[str]) -> List[str]:
     """Put the installed config/gear_params.yaml first, so later files and -p override it."""
+    from ..model.params_file import default_params_file
     path = default_params_file()
     try:
         open(path, 'rb').close()
@@ -44,7 +96,7 @@ def with_default_params_file(argv: List[str]) -> List[str]:
 
 def _node_name(argv: Sequence[str]) -> str:
     """The node name after a ``-r __node:=NAME`` remap, if any."""
-    args = startup.ros_arguments(argv)
+    args = ros_arguments(argv)
     for flag, value in zip(args, args[1:]):
         if flag in ('-r', '--remap') and value.startswith('__node:='):
             return value.split(':=', 1)[1]
@@ -98,8 +150,20 @@ class _StopRequest:
 
 def main(args: Optional[List[str]] = None) -> None:
     stop = _StopRequest()               # first: a signal during start-up ends it at once
+    given = list(sys.argv if args is None else args)
+    if wants_help(given):
+        stop.starting = False
+        sys.stdout.write(build_parser().format_help())
+        return
+    stray = plain_arguments(given)
+    if stray:
+        stop.starting = False
+        build_parser().error(f'unrecognized arguments: {" ".join(stray)} (ROS arguments '
+                             'go after --ros-args; see sim --help)')
     try:
-        argv = with_default_params_file(sys.argv if args is None else args)
+        argv = with_default_params_file(given)
+        from ..ros.node import startup              # rclpy, numba, the model: seconds
+        from ..ros.node.sim_node import SETTINGS
         checked = startup.check(argv, _node_name(argv), SETTINGS, ('use_sim_time',))
     except KeyboardInterrupt:
         return
@@ -108,11 +172,26 @@ def main(args: Optional[List[str]] = None) -> None:
         for reason in checked.errors:
             print(f'gear_dyn: bad parameters: {reason}', file=sys.stderr)
         sys.exit(2)
+    _run(argv, checked, stop)
+
+
+def _run(argv: List[str], checked: Any, stop: _StopRequest) -> None:
+    """Start rclpy and the node, spin until a stop, shut down in order."""
+    import rclpy
+    from rclpy.exceptions import ParameterException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from rclpy.signals import SignalHandlerOptions
+    from ..ros.node.sim_node import SimNode
     try:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except KeyboardInterrupt:
         return
-    except RCLError as exc:             # what rcl refuses beyond the start-up check
+    except _rclpy.UnknownROSArgsError as exc:
+        stop.starting = False
+        print(f'gear_dyn: unknown ROS arguments: {exc} (see sim --help)', file=sys.stderr)
+        sys.exit(2)
+    except _rclpy.RCLError as exc:      # what rcl refuses beyond the start-up check
         stop.starting = False
         print(f'gear_dyn: bad parameters: {exc}'.replace('\n', ' '), file=sys.stderr)
         sys.exit(2)
@@ -131,7 +210,7 @@ def main(args: Optional[List[str]] = None) -> None:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RCLError:
+    except _rclpy.RCLError:
         if rclpy.ok() and not stop.requested:
             raise
     except (ValueError, ParameterException) as exc:

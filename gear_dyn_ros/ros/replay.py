@@ -10,8 +10,15 @@ Why raw bytes: no decode/encode round trip, so subscribers receive bit-identical
 files of any ros2-profile writer replay as long as their types are installed (the class is
 imported from the schema name).  Only ``cdr`` channels with ``ros2msg`` schemas are replayed;
 a file with any other channel among the replayed topics is refused (exclude it with ``-x``).
-``/clock`` comes from the recording: its own /clock channel when it has one, otherwise
-synthesised from the log times at ``--clock-rate`` Hz.
+``/clock`` comes from the recording: its own clock channel when it has one (any channel of
+type rosgraph_msgs/msg/Clock, so a node's remapped ``-r /clock:=/rig1/clock`` replays as
+recorded), otherwise synthesised on /clock from the log times at ``--clock-rate`` Hz.  Every
+topic replays on the name it was recorded under: the node records the names its publishers
+resolved, remaps and namespace included.
+
+Waiting for subscribers (``--wait-subscribers``, and the short default discovery wait) counts
+the replayed topics except ``/parameter_events``: every ROS node publishes that topic and few
+listen, so a wait on it could never end.
 
 Why our own SIGINT/SIGTERM handlers: rclpy's default handler shuts the context down under a
 publishing loop, whose next ``publish`` then raises.  Here a signal only sets a flag (no lock:
@@ -36,6 +43,15 @@ from ..recording import schemas
 from ..recording.reader import McapReadError, RunReader
 
 CLOCK_TOPIC = contract.resolve(contract.TOPICS['clock'][0])
+CLOCK_TYPE = contract.TOPICS['clock'][1]
+# Replayed, but not waited for (see the module docstring).
+NOT_WAITED_FOR = frozenset({contract.PARAMETER_EVENTS})
+WAIT_REPORT_S = 2.0         # how often a wait names the topics still without a subscriber
+
+
+def clock_topics(run: RunReader) -> List[str]:
+    """The recording's clock channels (type rosgraph_msgs/msg/Clock), whatever their name."""
+    return sorted(t for t, type_name in run.topics.items() if type_name == CLOCK_TYPE)
 
 
 class ReplayError(Exception):
@@ -84,7 +100,7 @@ def replayable_topics(run: RunReader, topics: Optional[Sequence[str]],
     wanted = set(recorded) if topics is None else set(topics) & set(recorded)
     wanted -= set(exclude)
     if no_clock:
-        wanted.discard(CLOCK_TOPIC)
+        wanted -= set(clock_topics(run)) | {CLOCK_TOPIC}
     foreign = run.foreign_channels(sorted(wanted))
     if foreign:
         raise ReplayError(f'{run.path}: refusing to replay channels that are not ROS 2 CDR '
@@ -133,7 +149,8 @@ class ReplayNode:
         self.topics = sorted(self.publishers)
         self._clock_pub = None
         self._clock_period_ns = 0
-        if (not no_clock and CLOCK_TOPIC not in self.run_reader.topics and clock_rate > 0
+        if (not no_clock and not clock_topics(self.run_reader)
+                and CLOCK_TOPIC not in self.run_reader.topics and clock_rate > 0
                 and self.topics):
             clock_qos = qos_profile(contract.TOPICS['clock'][2])
             self._clock_pub = self.node.create_publisher(Clock, CLOCK_TOPIC, clock_qos)
@@ -143,15 +160,26 @@ class ReplayNode:
     def _running(self) -> bool:
         return not self.stop.is_set() and self.node.context.ok()
 
-    def wait_for_subscribers(self, timeout: float) -> bool:
-        """True when every publisher has at least one matched subscription."""
-        deadline = time.monotonic() + timeout
-        pubs = list(self.publishers.values())
-        while time.monotonic() < deadline and self._running():
-            if all(p.get_subscription_count() > 0 for p in pubs):
-                return True
+    def unmatched(self) -> List[str]:
+        """The replayed topics (but /parameter_events) that no subscription matched yet."""
+        return [t for t, p in sorted(self.publishers.items())
+                if t not in NOT_WAITED_FOR and p.get_subscription_count() == 0]
+
+    def wait_for_subscribers(self, timeout: float, report: bool = True) -> List[str]:
+        """Wait up to ``timeout`` s until every waited-for topic has a matched subscription;
+        the topics still without one ([] on success).  ``report``: log every few seconds
+        which topics it is still waiting for."""
+        start = time.monotonic()
+        deadline = start + timeout
+        next_report = start + WAIT_REPORT_S
+        missing = self.unmatched()
+        while missing and time.monotonic() < deadline and self._running():
             self.stop.wait(0.02)
-        return False
+            missing = self.unmatched()
+            if report and missing and time.monotonic() >= next_report:
+                next_report += WAIT_REPORT_S
+                self.node.get_logger().info(f'waiting for a subscriber on {describe(missing)}')
+        return missing
 
     def _publish_clock(self, t_ns: int) -> None:
         msg = Clock()
@@ -200,6 +228,15 @@ class ReplayNode:
     def destroy(self) -> None:
         self.run_reader.close()
         self.node.destroy_node()
+
+
+def describe(topics: Sequence[str]) -> str:
+    """'/a', '/a and /b', '/a, /b and 3 more'."""
+    shown = list(topics[:2])
+    rest = len(topics) - len(shown)
+    if rest > 0:
+        return f'{", ".join(shown)} and {rest} more'
+    return ' and '.join(shown)
 
 
 def stop_on_signals(stop: StopFlag) -> None:

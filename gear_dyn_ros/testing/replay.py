@@ -22,6 +22,7 @@ from .processes import Child, find_executable
 from .session import RosSession, Stream
 
 CLOCK = '/clock'
+CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 SUBSCRIBER_WAIT_S = 60.0        # the replay's own --wait-subscribers limit
 DELIVERY_TIMEOUT = 120.0
 # Clouds with a regular per-sample time (the others, events and section points, are sparse).
@@ -52,8 +53,8 @@ def plan(path: str, topics: Optional[Sequence[str]], start: float,
             raise ReplayError(f'{path} has no topic {", ".join(missing)} (it has '
                               f'{", ".join(sorted(recorded))})')
         wanted = set(recorded) if topics is None else set(topics) & set(recorded)
-        if not clock:
-            wanted.discard(CLOCK)
+        if not clock:           # the recording's clock, whatever name it was recorded under
+            wanted -= {t for t, ty in recorded.items() if ty == CLOCK_TYPE} | {CLOCK}
         wanted = {t for t in wanted if recorded[t] and _importable(recorded[t])}
         counts = {t: 0 for t in wanted}
         begin = None

@@ -3,6 +3,12 @@
 Two statuses, so a diagnostic aggregator can group them: ``gear_dyn: timing`` (requested vs
 achieved real-time factor, what was published) and ``gear_dyn: dynamics`` (regime, impact
 rates, excitation and load, numerical health).
+
+Names: every status is ``<node>: <what>`` where ``<node>`` is the node's fully qualified name
+without its leading slash (``gear_dyn: timing`` by default, ``rig1/gd2: timing`` after
+``-r __ns:=/rig1 -r __node:=gd2``), and its hardware_id is the fully qualified name itself
+(``/gear_dyn``, ``/rig1/gd2``), so that two rigs on one /diagnostics can be told apart while
+the default node's names stay what aggregators and layouts already match.
 """
 
 from __future__ import annotations
@@ -14,7 +20,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 from rclpy.time import Time
 
-from ... import contract
 from ...dynamics.classify import impact_regime, REGIMES  # noqa: F401 (REGIMES re-exported)
 from ...model import KIND_NAMES, pinion_torque
 from ..encoders import messages, objects
@@ -46,12 +51,19 @@ def _kv(key: str, value) -> KeyValue:
     return KeyValue(key=key, value=str(value))
 
 
+def status_prefix(hardware_id: str) -> str:
+    """``/rig1/gd2`` -> ``rig1/gd2``: the ``<node>`` of the status names ``<node>: <what>``."""
+    return hardware_id.lstrip('/')
+
+
 def build(stamp, window: Window, wall_seconds: float, requested_rtf: float, paused: bool,
           holding: bool, totals: Dict[str, int], gear: Dict[str, float], b_c: float,
           hardware_id: str, stalled: bool = False) -> DiagnosticArray:
-    """The /diagnostics message for one window (``stamp``: builtin_interfaces/Time)."""
+    """The /diagnostics message for one window (``stamp``: builtin_interfaces/Time;
+    ``hardware_id``: the node's fully qualified name)."""
     achieved = window.sim_seconds / wall_seconds if wall_seconds > 0 else 0.0
-    timing = DiagnosticStatus(name=f'{hardware_id}: timing', hardware_id=hardware_id)
+    prefix = status_prefix(hardware_id)
+    timing = DiagnosticStatus(name=f'{prefix}: timing', hardware_id=hardware_id)
     running = not paused and not holding and not stalled
     behind = running and requested_rtf > 0 and (
         achieved < BEHIND_FRACTION * requested_rtf or window.lag_resets > 0)
@@ -82,7 +94,7 @@ def build(stamp, window: Window, wall_seconds: float, requested_rtf: float, paus
     values += [_kv(k, v) for k, v in totals.items()]
     timing.values = values
 
-    dyn = DiagnosticStatus(name=f'{hardware_id}: dynamics', hardware_id=hardware_id)
+    dyn = DiagnosticStatus(name=f'{prefix}: dynamics', hardware_id=hardware_id)
     reg = regime(window.mesh_kinds)
     per_s = window.sim_seconds if window.sim_seconds > 0 else float('nan')
     if window.stalls or stalled:
@@ -115,7 +127,7 @@ def build(stamp, window: Window, wall_seconds: float, requested_rtf: float, paus
 def extra_status(name: str, hardware_id: str, level: int, message: str,
                  values: Dict[str, str]) -> DiagnosticStatus:
     """A status contributed by another part of the node (e.g. the recorder): level 0/1/2."""
-    return DiagnosticStatus(name=f'{hardware_id}: {name}', hardware_id=hardware_id,
+    return DiagnosticStatus(name=f'{status_prefix(hardware_id)}: {name}', hardware_id=hardware_id,
                             level=(OK, WARN, ERROR)[min(max(int(level), 0), 2)],
                             message=message, values=[_kv(k, v) for k, v in values.items()])
 
@@ -143,6 +155,7 @@ class Reporter:
         self._publishing = publishing
         self._pacing = pacing
         self._extras = tuple(extras)
+        self._hardware_id = node.get_fully_qualified_name()
         self._timer = node.create_timer(1.0, self.publish, clock=steady_clock)
 
     def publish(self) -> None:
@@ -172,9 +185,9 @@ class Reporter:
         stamp_ns = int(messages.to_ns(np.array([self._sim.t]))[0])
         msg = build(Time(nanoseconds=stamp_ns).to_msg(), window, now - window.started,
                     cfg.real_time_factor, cfg.paused, self._pacing.holding, totals, info, d.b_c,
-                    contract.NODE_NAME, stalled=self._pacing.stalled)
+                    self._hardware_id, stalled=self._pacing.stalled)
         # Recording (disk full, unwritable path), Foxglove (port in use, bad host): ERROR here
         # and in the log; the ground truth: active faults and the scenario step (docs/nvh.md).
         for name, status in self._extras:
-            msg.status.append(extra_status(name, contract.NODE_NAME, *status()))
+            msg.status.append(extra_status(name, self._hardware_id, *status()))
         self._out.emit('diagnostics', objects.serialize(msg), stamp_ns)

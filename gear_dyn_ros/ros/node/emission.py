@@ -40,6 +40,8 @@ class Emission:
         self._tf_data = b''
         self._tf_qos = qos_profile(contract.TF_STATIC_QOS)
         self._tf_pub = None
+        # Where /tf_static goes after the command line's remaps (a sink records it there).
+        self.tf_topic = node.resolve_topic_name(contract.TF_STATIC)
 
     def add(self, key: str, publisher: Any, meta: tuple) -> None:
         """A publisher another part created (``~/spectrum``), emitted and counted like ours."""
@@ -54,6 +56,7 @@ class Emission:
             self._tf_pub = self._node.create_publisher(
                 message_class(contract.TF_MESSAGE_TYPE), contract.TF_STATIC, self._tf_qos)
             self._tf_pub.publish(data)
+            self.tf_topic = self._tf_pub.topic_name
 
     # -- sinks --------------------------------------------------------------------------------
     def add_sink(self, sink: Sink) -> None:
@@ -62,9 +65,9 @@ class Emission:
         It gets /tf_static first, as rosbag2 records a latched topic when it starts.
         """
         self._sinks = self._sinks + (sink,)
-        if getattr(sink, 'wants', None) is None or sink.wants(contract.TF_STATIC):
+        if getattr(sink, 'wants', None) is None or sink.wants(self.tf_topic):
             try:
-                sink.write_many(contract.TF_STATIC, contract.TF_MESSAGE_TYPE, self._tf_qos,
+                sink.write_many(self.tf_topic, contract.TF_MESSAGE_TYPE, self._tf_qos,
                                 (self._tf_data,), (0,))
             except Exception as exc:  # noqa: BLE001 - a broken sink must not stop streaming
                 self._log.error(f'sink {sink!r} failed on /tf_static: {exc!r}; removed')
@@ -89,7 +92,8 @@ class Emission:
         return self._meta[key][2]
 
     def topic_name(self, key: str) -> str:
-        """Absolute name of a contract.TOPICS key, as published."""
+        """Absolute name of a contract.TOPICS key as its publisher resolved it (the command
+        line's remaps, node name and namespace applied): what DDS carries and sinks record."""
         return self._meta[key][0]
 
     @property

@@ -5,6 +5,13 @@ change on copies, :meth:`ModelParameters.commit` applies it without a second che
 has two names, ``f_m`` (dimensionless, the model's) and ``pinion_torque`` [N m] (what a test
 rig sets); every accepted request carries both, consistent, so both always read back.
 
+The rule between them (so that a ``ros2 param dump`` loads back bit for bit): a value that is
+set wins, the other is derived only when it does not already agree.  A ``pinion_torque`` that
+agrees with f_m to :data:`~..settings.TORQUE_RTOL` (the torque f_m stands for, rounded: what a
+dump holds) leaves f_m exactly as it is and reads back exactly as given; one that disagrees
+sets f_m (f_m_from_torque).  An f_m whose torque disagrees with the current pinion_torque sets
+the torque.  Deriving f_m from its own torque instead would move 0.1 to 0.09999999999999999.
+
 This part owns the current :class:`~..settings.NodeSettings` (the model's parameters live in the
 Simulator); the other parts read them through :meth:`ModelParameters.settings`.
 """
@@ -61,6 +68,8 @@ class ModelParameters:
         self._out = emission
         self._on_commit = on_commit
         self._types = parameters.expected_types((GearParams, NodeSettings))
+        # rclpy's own /parameter_events publisher resolves the name the same way (remaps).
+        self._events_topic = node.resolve_topic_name(contract.PARAMETER_EVENTS)
 
     def settings(self) -> NodeSettings:
         return self._cfg
@@ -112,15 +121,17 @@ class ModelParameters:
         try:
             gear_kw = {p.name: parameters.plain(p.value) for p in params
                        if p.name in PARAM_NAMES}
+            if not (has_torque or gear_kw):
+                return params
+            gear = self._sim.params.with_changes(**gear_kw)
             if has_torque:
                 torque = parameters.plain(next(p for p in params
                                                if p.name == 'pinion_torque').value)
-                gear = self._sim.params.with_changes(**gear_kw)
+                if agrees(gear, torque):
+                    return params       # f_m stays exactly; the torque reads back as set
                 return list(params) + [Parameter('f_m', value=f_m_from_torque(gear, torque))]
-            if gear_kw:
-                torque = pinion_torque(self._sim.params.with_changes(**gear_kw))
-                if torque != self._cfg.pinion_torque:
-                    return list(params) + [Parameter('pinion_torque', value=torque)]
+            if gear_kw and not agrees(gear, self._cfg.pinion_torque):
+                return list(params) + [Parameter('pinion_torque', value=pinion_torque(gear))]
         except (ValueError, TypeError, StopIteration):
             pass                        # prepare gives the reason
         return params
@@ -133,22 +144,26 @@ class ModelParameters:
         changed = [(p.name, p.type_.value, _event_value(p)) for p in params]
         data = messages.encode_parameter_event(stamp_ns, self._node.get_fully_qualified_name(),
                                                changed=changed)
-        self._out.write_sinks(contract.PARAMETER_EVENTS, contract.PARAMETER_EVENT_TYPE,
+        self._out.write_sinks(self._events_topic, contract.PARAMETER_EVENT_TYPE,
                               qos_profile_parameter_events, (data,), (stamp_ns,))
 
 
 def initial_load(node: Node, gear: GearParams, cfg: NodeSettings
                  ) -> Tuple[GearParams, NodeSettings]:
-    """f_m and pinion_torque at start-up: one given explicitly sets the other; both given
-    and inconsistent is an error (ValueError, exit 2)."""
+    """f_m and pinion_torque at start-up (the module's rule): a given torque that agrees with
+    f_m keeps both exactly as given; one that disagrees sets f_m, unless f_m was given too
+    (other than the shipped default), which is an error (ValueError, exit 2)."""
     given = getattr(node, '_parameter_overrides', {})   # rclpy's: what the command line set
     torque_given = 'pinion_torque' in given
     f_m_given = 'f_m' in given and gear.f_m != GearParams().f_m
-    if torque_given and not f_m_given:
-        gear = gear.with_changes(f_m=f_m_from_torque(gear, cfg.pinion_torque))
-    elif torque_given:
-        check_load(gear, cfg.pinion_torque)
-    torque = pinion_torque(gear)
+    if torque_given and agrees(gear, cfg.pinion_torque):
+        torque = cfg.pinion_torque
+    else:
+        if torque_given and not f_m_given:
+            gear = gear.with_changes(f_m=f_m_from_torque(gear, cfg.pinion_torque))
+        elif torque_given:
+            check_load(gear, cfg.pinion_torque)
+        torque = pinion_torque(gear)
     if cfg.pinion_torque != torque:
         cfg = cfg.with_changes(pinion_torque=torque)
     node.set_parameters([Parameter('f_m', value=gear.f_m),
@@ -156,10 +171,15 @@ def initial_load(node: Node, gear: GearParams, cfg: NodeSettings
     return gear, cfg
 
 
+def agrees(gear: GearParams, torque: float) -> bool:
+    """``torque`` [N m] is the pinion torque that ``gear.f_m`` stands for (to TORQUE_RTOL)."""
+    return math.isclose(torque, pinion_torque(gear), rel_tol=TORQUE_RTOL, abs_tol=1e-12)
+
+
 def check_load(gear: GearParams, torque: float) -> None:
     """ValueError unless ``torque`` [N m] is the pinion torque that ``gear.f_m`` stands for."""
     want = pinion_torque(gear)
-    if not math.isclose(torque, want, rel_tol=TORQUE_RTOL, abs_tol=1e-12):
+    if not agrees(gear, torque):
         raise ValueError(f'pinion_torque {torque:g} N m and f_m {gear.f_m:g} disagree (f_m '
                          f'{gear.f_m:g} is {want:.9g} N m); set one of them, or both '
                          f'consistently')

@@ -65,13 +65,31 @@ class SelectedTopics:
         return f'SelectedTopics({self.recorder.path!r}, {len(self.topics)} topics)'
 
 
+def topic_name(node: Node, key: str) -> str:
+    """The absolute name the node's publisher of a record_topics key resolved (remaps, node
+    name and namespace applied), so that a recording holds the names DDS carries.
+
+    A node that reports its publishers' names (``topic_name(key)``, the SimNode's emission)
+    is asked; otherwise rcl resolves the key's template the way it resolves a publisher's.
+    """
+    if key == 'tf_static':
+        return getattr(getattr(node, 'emission', None), 'tf_topic', None) or \
+            node.resolve_topic_name(contract.TF_STATIC)
+    if key == 'parameter_events':
+        return node.resolve_topic_name(contract.PARAMETER_EVENTS)
+    published = getattr(node, 'topic_name', None)
+    if published is not None:
+        try:
+            return published(key)
+        except KeyError:
+            pass
+    template = (contract.TOPICS.get(key) or contract.DERIVED_TOPICS[key])[0]
+    return node.resolve_topic_name(template)
+
+
 def topic_names(node: Node, keys: frozenset) -> frozenset:
-    """Absolute topic names of record_topics keys for ``node``."""
-    name, ns = node.get_name(), node.get_namespace()
-    extra = {'tf_static': contract.TF_STATIC, 'parameter_events': contract.PARAMETER_EVENTS,
-             'spectrum': contract.resolve('~/spectrum', name, ns)}
-    return frozenset(extra[k] if k in extra else
-                     contract.resolve(contract.TOPICS[k][0], name, ns) for k in keys)
+    """Absolute topic names of record_topics keys for ``node`` (:func:`topic_name`)."""
+    return frozenset(topic_name(node, k) for k in keys)
 
 
 def _type_name_of(cls: Any) -> str:
@@ -257,7 +275,8 @@ class RecordingControl:
     def _declare_channels(self, rec: McapRecorder) -> None:
         """Channels for every topic the node publishes, so empty topics still show up."""
         node = self._node
-        seen = set(t for t in (contract.TF_STATIC, contract.PARAMETER_EVENTS)
+        events = topic_name(node, 'parameter_events')
+        seen = set(t for t in (topic_name(node, 'tf_static'), events)
                    if t not in self._selected)
         for pub in list(node.publishers):
             topic = pub.topic_name
@@ -265,14 +284,13 @@ class RecordingControl:
                 continue
             seen.add(topic)
             rec.add_channel(topic, _type_name_of(pub.msg_type), pub.qos_profile)
-        for topic, type_name, qos in contract.TOPICS.values():
-            full = contract.resolve(topic, node.get_name(), node.get_namespace())
+        for key, (_, type_name, qos) in contract.TOPICS.items():
+            full = topic_name(node, key)
             if full not in seen and full in self._selected:
                 seen.add(full)
                 rec.add_channel(full, type_name, schemas.qos_from_tuple(qos))
-        if contract.PARAMETER_EVENTS not in seen:
-            rec.add_channel(contract.PARAMETER_EVENTS, contract.PARAMETER_EVENT_TYPE,
-                            qos_profile_parameter_events)
+        if events not in seen:
+            rec.add_channel(events, contract.PARAMETER_EVENT_TYPE, qos_profile_parameter_events)
 
     def _parameter_snapshot(self) -> Dict[str, str]:
         values = dict(self._snapshot())

@@ -18,13 +18,14 @@ registered sink (the in-process recorder, Foxglove).
 
 from __future__ import annotations
 
-from typing import Any, Dict
+from typing import Any, Dict, List
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 
-from .. import parameters
+from .. import cli_values, parameters
 from ... import contract
 from ...model import GearParams, pinion_torque, Simulator
 from ..encoders import frames
@@ -72,7 +73,8 @@ class SimNode(Node):
         self.publishing = ChunkPublisher(self.emission, sim, settings, spectrum,
                                          self.get_logger())
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.add_pre_set_parameters_callback(self.model.complete_load)
+        self._declared_types = parameters.expected_types(SETTINGS)
+        self.add_pre_set_parameters_callback(self._pre_set)
         self._router = parameters.ParameterRouter(self)
         self._router.add(self.model)
         self._router.add(self.scenario)
@@ -97,6 +99,11 @@ class SimNode(Node):
                                           metadata=self.scenario.records)
         # foxglove_* parameters and the optional Foxglove server (a sink); closed by destroy_node()
         self.foxglove = FoxgloveBridge(self, self._router)
+
+    def _pre_set(self, params: List[Parameter]) -> List[Parameter]:
+        """rclpy runs one pre-set callback list without chaining them: the CLI's types first
+        (:mod:`..cli_values`), then the load's two names (f_m, pinion_torque)."""
+        return self.model.complete_load(cli_values.as_declared(params, self._declared_types))
 
     def _follow_commit(self, old: NodeSettings, cfg: NodeSettings, scripted: bool) -> None:
         """After a committed change: the parts whose grids, timers or anchor depend on it."""
