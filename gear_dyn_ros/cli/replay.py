@@ -20,6 +20,8 @@ EXIT_UNREPLAYABLE = 1
 # DDS discovery of a new participant's publishers takes a moment: without a wait, a listener
 # that already runs misses the first messages of a fast replay.
 DISCOVERY_WAIT_S = 2.0
+# At the end, the wait for every reliable subscriber to acknowledge every message.
+ACK_TIMEOUT_S = 30.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,8 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--delay', type=float_in(0.0), default=0.0,
                    help='wall seconds to wait after creating the publishers')
     p.add_argument('--wait-subscribers', type=float_in(0.0), default=0.0, metavar='TIMEOUT',
-                   help='wait up to TIMEOUT s until every replayed topic (but '
-                   '/parameter_events) has a subscriber, naming the ones it waits for')
+                   help='wait up to TIMEOUT s until every replayed topic has a subscriber '
+                   '(/parameter_events only when --topics names it), naming the ones it '
+                   'waits for')
     p.add_argument('--discovery-wait', type=float_in(0.0), default=DISCOVERY_WAIT_S,
                    metavar='S', help='without --wait-subscribers: wait up to S s for '
                    'listeners that already run to be matched, ending early once every '
@@ -123,8 +126,10 @@ def _play(full: List[str], args: argparse.Namespace, run: Any, stop: Any) -> int
         n = replay.run()
         log.info(f'replayed {n} messages on {len(replay.topics)} topics '
                  f'in {time.monotonic() - t0:.3f} s' + (' (stopped)' if stop.is_set() else ''))
-        # Give reliable subscribers a moment to fetch the last samples before we vanish.
-        stop.wait(0.3)
+        # Reliable subscribers get every message before the publishers vanish.
+        if not replay.wait_acknowledged(ACK_TIMEOUT_S) and not stop.is_set():
+            log.warning(f'not every subscriber acknowledged every message within '
+                        f'{ACK_TIMEOUT_S:g} s')
     except (ReplayError, McapReadError) as exc:
         print(f'replay: {exc}', file=sys.stderr)
         code = EXIT_UNREPLAYABLE

@@ -17,8 +17,9 @@ topic replays on the name it was recorded under: the node records the names its 
 resolved, remaps and namespace included.
 
 Waiting for subscribers (``--wait-subscribers``, and the short default discovery wait) counts
-the replayed topics except ``/parameter_events``: every ROS node publishes that topic and few
-listen, so a wait on it could never end.
+the replayed topics except ``/parameter_events`` unless ``--topics`` names it: every ROS node
+publishes that topic and few listen, so a wait on it could never end.  At the end the replay
+waits until every reliable subscriber acknowledged every message before its publishers go.
 
 Why our own SIGINT/SIGTERM handlers: rclpy's default handler shuts the context down under a
 publishing loop, whose next ``publish`` then raises.  Here a signal only sets a flag (no lock:
@@ -130,6 +131,7 @@ class ReplayNode:
         self.start = float(start)
         self.loop = bool(loop)
         self.stop = stop if stop is not None else StopFlag()
+        self.not_waited_for = NOT_WAITED_FOR - set(topics or ())
         self.node = Node(node_name, context=context)
         log = self.node.get_logger()
         if self.run_reader.truncated:
@@ -161,9 +163,10 @@ class ReplayNode:
         return not self.stop.is_set() and self.node.context.ok()
 
     def unmatched(self) -> List[str]:
-        """The replayed topics (but /parameter_events) that no subscription matched yet."""
+        """The replayed topics (but an unnamed /parameter_events) that no subscription
+        matched yet."""
         return [t for t, p in sorted(self.publishers.items())
-                if t not in NOT_WAITED_FOR and p.get_subscription_count() == 0]
+                if t not in self.not_waited_for and p.get_subscription_count() == 0]
 
     def wait_for_subscribers(self, timeout: float, report: bool = True) -> List[str]:
         """Wait up to ``timeout`` s until every waited-for topic has a matched subscription;
@@ -180,6 +183,24 @@ class ReplayNode:
                 next_report += WAIT_REPORT_S
                 self.node.get_logger().info(f'waiting for a subscriber on {describe(missing)}')
         return missing
+
+    def wait_acknowledged(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` s until every reliable subscriber acknowledged every message
+        (DDS), in short slices so that a stop request ends it; True when all are.
+
+        Why: a publisher that goes away takes the messages its readers have not fetched yet
+        with it; a fast replay ended, and the last messages never arrived on a busy host.
+        """
+        from rclpy.duration import Duration
+        deadline = time.monotonic() + timeout
+        pubs = list(self.publishers.values()) + (
+            [self._clock_pub] if self._clock_pub is not None else [])
+        slice_ = Duration(nanoseconds=int(StopFlag.SLICE * 1e9))
+        while pubs and not self.stop.is_set():
+            pubs = [p for p in pubs if not p.wait_for_all_acked(slice_)]
+            if time.monotonic() >= deadline:
+                break
+        return not pubs
 
     def _publish_clock(self, t_ns: int) -> None:
         msg = Clock()
