@@ -48,6 +48,10 @@ CLOCK_TYPE = contract.TOPICS['clock'][1]
 # Replayed, but not waited for (see the module docstring).
 NOT_WAITED_FOR = frozenset({contract.PARAMETER_EVENTS})
 WAIT_REPORT_S = 2.0         # how often a wait names the topics still without a subscriber
+# After the last publisher matched: DDS matches the subscriber's side of each connection on
+# its own, and a volatile subscriber drops what arrives before it did (the first message of a
+# fast replay went missing).
+MATCH_SETTLE_S = 0.5
 
 
 def clock_topics(run: RunReader) -> List[str]:
@@ -182,6 +186,8 @@ class ReplayNode:
             if report and missing and time.monotonic() >= next_report:
                 next_report += WAIT_REPORT_S
                 self.node.get_logger().info(f'waiting for a subscriber on {describe(missing)}')
+        if not missing:
+            self.stop.wait(MATCH_SETTLE_S)
         return missing
 
     def wait_acknowledged(self, timeout: float) -> bool:

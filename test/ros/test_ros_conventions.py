@@ -17,12 +17,14 @@ from gear_dyn_ros.testing.plugin import TestDomain
 from gear_dyn_ros.testing.processes import find_executable
 from mcap.reader import make_reader
 from rcl_interfaces.msg import ParameterType
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.parameter import PARAMETER_SEPARATOR_STRING, parameter_dict_from_yaml_file
 from rclpy.parameter import parameter_value_to_python
 import yaml
 
 SERVICE_S = 60.0
 GRAPH_S = 120.0
+NodeNameNonExistentError = _rclpy.NodeNameNonExistentError
 REMAPS = ['-r', '/rig1/gd2/mesh_state:=/rig1/mesh', '-r', '/clock:=/rig1/clock']
 # Values other than the shipped ones, so that a file that did not load would show; f_m stays
 # at its 0.1, the value that used to come back as 0.09999999999999999.  bearing_damping_ratios
@@ -33,7 +35,12 @@ NON_DEFAULTS = {'omega_h': 1.37, 'lambda_e': 0.21, 'half_backlash': 5e-05,
 
 
 def published_by(session, name, namespace):
-    return {t for t, _ in session.node.get_publisher_names_and_types_by_node(name, namespace)}
+    """What the graph shows node ``namespace/name`` publishing (nothing before it shows)."""
+    try:
+        found = session.node.get_publisher_names_and_types_by_node(name, namespace)
+    except NodeNameNonExistentError:
+        return set()
+    return {t for t, _ in found}
 
 
 def graph_names(session, name, namespace, want):
