@@ -49,10 +49,46 @@ def namespace(ros_args: Sequence[str]) -> str:
     return ns if ns.startswith('/') else '/' + ns
 
 
-def publisher_topics(node_name: str, ns: str = '/') -> Tuple[str, ...]:
-    """Absolute names of the publishers that take overrides (the streams and ~/spectrum)."""
+def publisher_topics(node_name: str, ns: str = '/',
+                     ros_args: Sequence[str] = ()) -> Tuple[str, ...]:
+    """Absolute names of the publishers that take overrides (the streams and ~/spectrum),
+    after the ``-r from:=to`` topic remaps of ``ros_args``: rclpy names an override by the
+    name the publisher resolved (``qos_overrides./rig1/mesh.publisher.depth``)."""
     topics = list(contract.TOPICS.values()) + list(contract.DERIVED_TOPICS.values())
-    return tuple(contract.resolve(t, node_name, ns) for t, _, _ in topics)
+    rules = remap_rules(ros_args, node_name, ns)
+    out = []
+    for t, _, _ in topics:
+        name = contract.resolve(t, node_name, ns)
+        out.append(next((to for frm, to in rules if frm == name), name))
+    return tuple(out)
+
+
+def _expand(name: str, node_name: str, ns: str) -> str:
+    """A topic name as rcl expands it: absolute, ``~/x`` under the node, else under ns."""
+    if name.startswith('/'):
+        return name
+    if name.startswith('~'):
+        return contract.resolve('~/' + name[1:].lstrip('/'), node_name, ns)
+    return ns.rstrip('/') + '/' + name
+
+
+def remap_rules(ros_args: Sequence[str], node_name: str, ns: str) -> List[Tuple[str, str]]:
+    """(from, to) of the topic remaps that apply to node ``node_name``, in order (rcl uses
+    the first rule that matches a name); ``__ns``, ``__node`` and the like are not topics."""
+    rules: List[Tuple[str, str]] = []
+    for flag, value in zip(ros_args, ros_args[1:]):
+        if flag not in ('-r', '--remap') or ':=' not in value:
+            continue
+        frm, to = value.split(':=', 1)
+        node, sep, rest = frm.partition(':')
+        if sep:                                 # node:from:=to, for one node only
+            if node != node_name:
+                continue
+            frm = rest
+        if frm.startswith('__') or not frm or not to:
+            continue
+        rules.append((_expand(frm, node_name, ns), _expand(to, node_name, ns)))
+    return rules
 
 
 def flatten(name: str, value: Any) -> List[Tuple[str, Any]]:

@@ -23,6 +23,8 @@ from .session import RosSession, Stream
 
 CLOCK = '/clock'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+PARAMETER_EVENTS = '/parameter_events'
+REPLAY_NODE = '/gear_dyn_replay'      # the replay's own node (its parameter events)
 SUBSCRIBER_WAIT_S = 60.0        # the replay's own --wait-subscribers limit
 DELIVERY_TIMEOUT = 120.0
 # Clouds with a regular per-sample time (the others, events and section points, are sparse).
@@ -108,10 +110,28 @@ class Replayed:
                               f'\n{self.child.log_tail()}')
         for topic, (_, n) in self.expected.items():
             stream = self.streams[topic]
+            if topic == PARAMETER_EVENTS:
+                self._check_parameter_events(session, stream, n)
+                continue
             session.wait(lambda st=stream, n=n: len(st) >= n, DELIVERY_TIMEOUT,
                          f'{n} replayed messages on {topic} (have {len(stream)})')
             stream.check_complete(n)
         return code
+
+    @staticmethod
+    def _check_parameter_events(session: RosSession, stream: Stream, n: int) -> None:
+        """The replay node publishes /parameter_events twice over: the recorded events and,
+        as every rclpy node, its own (declaring use_sim_time).  Only the recorded ones
+        (another node's) count; they must be the replayed publisher's 1..n."""
+        def recorded() -> List[int]:
+            return [i for i, m in enumerate(stream.messages()) if m.node != REPLAY_NODE]
+        session.wait(lambda: len(recorded()) >= n, DELIVERY_TIMEOUT,
+                     f'{n} replayed messages on {PARAMETER_EVENTS}')
+        seq = stream.sequence_numbers()
+        got = [seq[i] for i in recorded()]
+        if got != list(range(1, n + 1)):
+            raise ReplayError(f'{PARAMETER_EVENTS}: the recorded events arrived as numbers '
+                              f'{got} of their publisher, not 1..{n}')
 
     def log(self) -> str:
         return self.child.log()

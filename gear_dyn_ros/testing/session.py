@@ -66,6 +66,11 @@ class Stream:
         """Publishers this subscription is matched with (DDS, not just the graph)."""
         return self.subscription.get_publisher_count()
 
+    def sequence_numbers(self) -> List[int]:
+        """The publication sequence number of each message, in arrival order."""
+        with self._lock:
+            return list(self._seq)
+
     def raw(self, start: int = 0) -> List[bytes]:
         with self._lock:
             return self._data[start:]

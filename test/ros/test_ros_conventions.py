@@ -12,7 +12,9 @@
 
 import struct
 
+from gear_dyn_ros.ros import qos_overrides
 from gear_dyn_ros.ros.encoders.frames import tf2_msgs_available
+from gear_dyn_ros.ros.node import startup
 from gear_dyn_ros.testing.plugin import TestDomain
 from gear_dyn_ros.testing.processes import find_executable
 from mcap.reader import make_reader
@@ -20,11 +22,13 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.parameter import PARAMETER_SEPARATOR_STRING, parameter_dict_from_yaml_file
 from rclpy.parameter import parameter_value_to_python
+from rclpy.qos import DurabilityPolicy
 import yaml
 
 SERVICE_S = 60.0
 GRAPH_S = 120.0
 NodeNameNonExistentError = _rclpy.NodeNameNonExistentError
+DURABLE = 'qos_overrides./rig1/mesh.publisher.durability'
 REMAPS = ['-r', '/rig1/gd2/mesh_state:=/rig1/mesh', '-r', '/clock:=/rig1/clock']
 # Values other than the shipped ones, so that a file that did not load would show; f_m stays
 # at its 0.1, the value that used to come back as 0.09999999999999999.  bearing_damping_ratios
@@ -61,7 +65,7 @@ def test_a_remapped_renamed_nodes_recording_and_replay_carry_the_dds_names(
     # node's in one subscription
     with TestDomain(tmp_path / 'live') as live:
         sim = live.sim({'record_path': str(out)}, namespace='rig1', name='gd2',
-                       ros_args=REMAPS)
+                       ros_args=REMAPS + ['-p', DURABLE + ':=transient_local'])
         sim.advance_to(0.3)             # past the live streams' anti-alias delay
         session = sim.session
         # the node's own DDS names (the graph): remapped, not the contract's templates
@@ -69,6 +73,13 @@ def test_a_remapped_renamed_nodes_recording_and_replay_carry_the_dds_names(
         assert {'/rig1/mesh', '/rig1/clock', '/rig1/gd2/daq', '/diagnostics'} <= dds, dds
         assert not {'/rig1/gd2/mesh_state', '/clock'} & dds, dds
         assert '/rig1/mesh' in {t for t, _ in session.node.get_topic_names_and_types()}
+        # a durability override names the remapped topic, reaches it, and warns of nothing
+        durability = {t: {i.qos_profile.durability
+                          for i in session.node.get_publishers_info_by_topic(t)}
+                      for t in ('/rig1/mesh', '/rig1/gd2/daq')}
+        assert durability == {'/rig1/mesh': {DurabilityPolicy.TRANSIENT_LOCAL},
+                              '/rig1/gd2/daq': {DurabilityPolicy.VOLATILE}}
+        assert 'unknown parameter' not in sim.log(), sim.log()[-3000:]
         # /diagnostics: '<fully qualified name without its slash>: <what>', hardware_id the
         # fully qualified name
         timing = live.statuses('rig1/gd2: timing')
@@ -103,6 +114,20 @@ def test_a_remapped_renamed_nodes_recording_and_replay_carry_the_dds_names(
     assert names - {'/rosout'} == replayable
     assert '/clock' not in names
     assert loop.stop() == 0, loop.log_tail()
+
+
+def test_qos_override_names_follow_the_remaps(tmp_path):
+    args = REMAPS + ['-r', 'gd2:~/daq:=/rig1/daq2', '-r', 'other:/rig1/gd2/events:=/x',
+                     '-r', '__ns:=/rig1', '-r', '__node:=gd2']
+    topics = qos_overrides.publisher_topics('gd2', '/rig1', args)
+    assert {'/rig1/mesh', '/rig1/clock', '/rig1/daq2', '/rig1/gd2/events'} <= set(topics)
+    assert not {'/rig1/gd2/mesh_state', '/clock', '/rig1/gd2/daq', '/x'} & set(topics)
+    # the start-up check knows them: a good value is no warning, a bad one an error
+    argv = ['sim', '--ros-args', *args, '-p', DURABLE.replace('mesh', 'daq2') + ':=volatile',
+            '-p', DURABLE + ':=sometimes']
+    checked = startup.check(argv, 'gd2', (), ('use_sim_time',))
+    assert checked.unknown == [] and len(checked.errors) == 1
+    assert DURABLE in checked.errors[0] and 'sometimes' in checked.errors[0]
 
 
 # -- ros2 param dump / --params-file / ros2 param load ----------------------------------------

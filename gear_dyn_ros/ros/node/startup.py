@@ -124,8 +124,9 @@ def check(argv: Sequence[str], node_name: str, classes: Sequence[Any],
     """
     out = collect(argv, node_name)
     known = {name: (default, s) for name, default, s in spec.iter_specs(classes)}
-    topics = qos_overrides.publisher_topics(node_name,
-                                            qos_overrides.namespace(ros_arguments(argv)))
+    ros_args = ros_arguments(argv)
+    topics = qos_overrides.publisher_topics(node_name, qos_overrides.namespace(ros_args),
+                                            ros_args)
     for name, value in out.values.items():
         if name.startswith('qos_overrides'):        # the publishers' QoS (rclpy declares them)
             errors, unknown = qos_overrides.check(name, value, topics)
