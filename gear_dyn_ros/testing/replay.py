@@ -22,6 +22,9 @@ from .processes import Child, find_executable
 from .session import RosSession, Stream
 
 CLOCK = '/clock'
+CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+PARAMETER_EVENTS = '/parameter_events'
+REPLAY_NODE = '/gear_dyn_replay'      # the replay's own node (its parameter events)
 SUBSCRIBER_WAIT_S = 60.0        # the replay's own --wait-subscribers limit
 DELIVERY_TIMEOUT = 120.0
 # Clouds with a regular per-sample time (the others, events and section points, are sparse).
@@ -52,8 +55,8 @@ def plan(path: str, topics: Optional[Sequence[str]], start: float,
             raise ReplayError(f'{path} has no topic {", ".join(missing)} (it has '
                               f'{", ".join(sorted(recorded))})')
         wanted = set(recorded) if topics is None else set(topics) & set(recorded)
-        if not clock:
-            wanted.discard(CLOCK)
+        if not clock:           # the recording's clock, whatever name it was recorded under
+            wanted -= {t for t, ty in recorded.items() if ty == CLOCK_TYPE} | {CLOCK}
         wanted = {t for t in wanted if recorded[t] and _importable(recorded[t])}
         counts = {t: 0 for t in wanted}
         begin = None
@@ -107,10 +110,28 @@ class Replayed:
                               f'\n{self.child.log_tail()}')
         for topic, (_, n) in self.expected.items():
             stream = self.streams[topic]
+            if topic == PARAMETER_EVENTS:
+                self._check_parameter_events(session, stream, n)
+                continue
             session.wait(lambda st=stream, n=n: len(st) >= n, DELIVERY_TIMEOUT,
                          f'{n} replayed messages on {topic} (have {len(stream)})')
             stream.check_complete(n)
         return code
+
+    @staticmethod
+    def _check_parameter_events(session: RosSession, stream: Stream, n: int) -> None:
+        """The replay node publishes /parameter_events twice over: the recorded events and,
+        as every rclpy node, its own (declaring use_sim_time).  Only the recorded ones
+        (another node's) count; they must be the replayed publisher's 1..n."""
+        def recorded() -> List[int]:
+            return [i for i, m in enumerate(stream.messages()) if m.node != REPLAY_NODE]
+        session.wait(lambda: len(recorded()) >= n, DELIVERY_TIMEOUT,
+                     f'{n} replayed messages on {PARAMETER_EVENTS}')
+        seq = stream.sequence_numbers()
+        got = [seq[i] for i in recorded()]
+        if got != list(range(1, n + 1)):
+            raise ReplayError(f'{PARAMETER_EVENTS}: the recorded events arrived as numbers '
+                              f'{got} of their publisher, not 1..{n}')
 
     def log(self) -> str:
         return self.child.log()
