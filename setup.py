@@ -34,6 +34,7 @@ setup(
             'reproduce = gear_dyn_ros.cli.reproduce:main',
             'describe = gear_dyn_ros.cli.describe:main',
             'scenario = gear_dyn_ros.cli.scenario:main',
+            'dataset = gear_dyn_ros.cli.dataset:main',
         ],
         # The fixtures of gear_dyn_ros.testing in every pytest run where the package is
         # installed (docs/howto/test-your-stack.md).

@@ -6,8 +6,9 @@ import statement in it is resolved to the package module it loads: absolute and 
 
 * no import circle between modules;
 * rooms import only rooms below them, in the order contract < model < {sensors, recording,
-  scenario, dynamics} < {analysis, ros} < cli < testing.  Rooms of one level do not import
-  each other: the order among them is not part of the design, and an import would make one;
+  scenario, dynamics} < {analysis, ros} < corpus < cli < testing.  Rooms of one level do not
+  import each other: the order among them is not part of the design, and an import would make
+  one;
 * ``contract/`` imports nothing of the package, ``model/`` only ``contract/`` and the top
   level (``numba_cache``), ``recording/`` only ``contract/`` and neither numba nor rclpy;
 * only ``ros/`` (and the rooms above it) speaks ROS: below it nothing imports rclpy or a
@@ -38,7 +39,7 @@ TOP = 'top level'           # gear_dyn_ros/__init__.py and numba_cache.py: the n
 
 RANKS = {'contract': 0, TOP: 0, 'model': 1,
          'sensors': 2, 'recording': 2, 'scenario': 2, 'dynamics': 2,
-         'analysis': 3, 'ros': 3, 'cli': 4, 'testing': 5}
+         'analysis': 3, 'ros': 3, 'corpus': 3.5, 'cli': 4, 'testing': 5}
 # Rooms with a stricter rule than "only rooms below": what each may import of the package.
 ONLY = {'contract': frozenset(), 'model': frozenset({'contract', TOP}),
         'recording': frozenset({'contract'})}

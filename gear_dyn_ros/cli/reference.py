@@ -18,7 +18,7 @@ from typing import List, Tuple
 
 # In the order a user meets them: record, replay and repair, analyse, explore, check.
 EXECUTABLES: Tuple[str, ...] = ('replay', 'recover', 'analyze', 'bifurcation', 'atlas',
-                                'reproduce', 'scenario', 'describe')
+                                'dataset', 'reproduce', 'scenario', 'describe')
 # Executables named in setup.py whose parser is not (yet) buildable without running them.
 NOT_IN_REFERENCE: Tuple[str, ...] = ('sim',)
 HELP_WIDTH = 96     # columns of the help text (argparse would take the terminal's)
@@ -31,7 +31,7 @@ EXIT_CODES = (
     ('2', 'bad input: one line on stderr, `<exe>: <message>`, never a traceback (an option out '
      'of its range, a file that cannot be read, a parameter outside its bounds, an output '
      'folder that cannot be written, a run too large for the memory)'),
-    ('130', 'interrupted (Ctrl-C); `bifurcation` and `atlas` say how to resume'),
+    ('130', 'interrupted (Ctrl-C); `bifurcation`, `atlas` and `dataset` say how to resume'),
 )
 
 
