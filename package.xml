@@ -35,7 +35,8 @@
 
   <!-- Python libraries: only keys that exist in rosdep/python.yaml of ros/rosdistro
        (checked against its master of 2026-08-22, 8468e88).  The libraries without a key
-       (mcap itself, zstandard, lz4, foxglove-sdk, dask, distributed) are the pip step of
+       (mcap itself, zstandard, lz4, foxglove-sdk, dask, distributed, pyarrow; pyarrow
+       checked against 000730dc) are the pip step of
        README.md "On a machine with ROS 2 Jazzy installed": requirements-ros.txt. -->
   <exec_depend>python3-numpy</exec_depend>
   <!-- python3-numba: debian and ubuntu entries only -->

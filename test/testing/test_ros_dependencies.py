@@ -21,7 +21,8 @@ ROSDEP_PYTHON_KEYS = {
     'python3-psutil', 'python3-hypothesis', 'python3-websockets', 'python3-rosbags-pip',
 }
 # Looked up and absent from the index (no key of any spelling): pip step.
-NO_ROSDEP_KEY = {'mcap', 'zstandard', 'lz4', 'foxglove-sdk', 'dask', 'distributed'}
+NO_ROSDEP_KEY = {'mcap', 'zstandard', 'lz4', 'foxglove-sdk', 'dask', 'distributed',
+                 'pyarrow'}   # pyarrow: no python3-pyarrow(-pip) in rosdep/python.yaml, 000730dc
 # ROS packages of jazzy/distribution.yaml this package depends on.
 JAZZY_PACKAGES = {
     'rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'diagnostic_msgs', 'rosgraph_msgs',
@@ -40,7 +41,7 @@ BUILD_TOOLS = {'colcon-common-extensions', 'catkin-pkg'}
 MODULE_SOURCE = {
     'numpy': 'numpy', 'numba': 'numba', 'mcap': 'mcap', 'yaml': 'pyyaml',
     'zstandard': 'zstandard', 'lz4': 'lz4', 'matplotlib': 'matplotlib',
-    'foxglove': 'foxglove-sdk', 'distributed': 'distributed',
+    'foxglove': 'foxglove-sdk', 'distributed': 'distributed', 'pyarrow': 'pyarrow',
     'pytest': 'pytest',     # gear_dyn_ros.testing, loaded by pytest only (test_depend)
 }
 ROS_MODULES = {'rclpy', 'rcl_interfaces', 'rosgraph_msgs', 'std_msgs', 'std_srvs',
