@@ -24,6 +24,7 @@ EXECUTABLES = {
     'reproduce': 'gear_dyn_ros.cli.reproduce:main',
     'describe': 'gear_dyn_ros.cli.describe:main',
     'scenario': 'gear_dyn_ros.cli.scenario:main',
+    'dataset': 'gear_dyn_ros.cli.dataset:main',
 }
 
 ROS_DEPS = [
