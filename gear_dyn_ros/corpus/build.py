@@ -78,9 +78,11 @@ def drop_stale(out: str, tiles_dir: str, runs: Sequence[RunSpec],
 
 def build(design: Design, runs: Sequence[RunSpec], out: str, client: Any,
           resume: bool = False, on_run: Optional[Callable[[int, int], None]] = None,
-          on_stale: Optional[Callable[[int, str], None]] = None
+          on_stale: Optional[Callable[[int, str], None]] = None,
+          cpu_s: Optional[Dict[int, float]] = None
           ) -> Tuple[List[Dict[str, Any]], int, List[str]]:
-    """Run (or reuse) every run; returns (index rows, runs reused, files of the corpus)."""
+    """Run (or reuse) every run; returns (index rows, runs reused, files of the corpus).
+    ``cpu_s`` (when given) receives the CPU time of every run computed, by run index."""
     if not runs:
         raise CorpusError(f'{design.source}: the design has no runs')
     os.makedirs(out, exist_ok=True)
@@ -96,6 +98,8 @@ def build(design: Design, runs: Sequence[RunSpec], out: str, client: Any,
             _atomic(os.path.join(out, row['file']), arrays['mcap'].tobytes())
             if row.get('parquet_file'):
                 _atomic(os.path.join(out, row['parquet_file']), arrays['parquet'].tobytes())
+            if cpu_s is not None:
+                cpu_s[k] = float(arrays['cpu_s'])
         rows[k] = row
         done[0] += 1
         done[1] += int(reused)

@@ -78,8 +78,11 @@ def index_row(spec: RunSpec, out: Any, files: Dict[str, bytes]) -> Dict[str, Any
 
 
 def run_task(spec: RunSpec) -> Dict[str, np.ndarray]:
-    """The task: simulate, encode, hash.  Returns ``row`` (JSON) and the files as uint8."""
+    """The task: simulate, encode, hash.  Returns ``row`` (JSON), the files as uint8 and
+    ``cpu_s``, the CPU time the run took (scaling estimates; not part of the corpus)."""
+    import time
     from .record import run
+    cpu0 = time.process_time()
     out = run(spec)
     files = {'mcap': out.mcap}
     if spec.parquet:
@@ -88,6 +91,7 @@ def run_task(spec: RunSpec) -> Dict[str, np.ndarray]:
     arrays = {'row': np.frombuffer(json.dumps(row, sort_keys=False).encode(), dtype=np.uint8)}
     for k, v in files.items():
         arrays[k] = np.frombuffer(v, dtype=np.uint8)
+    arrays['cpu_s'] = np.array(time.process_time() - cpu0)     # for scaling, not the index
     return arrays
 
 
