@@ -10,8 +10,9 @@ Measured in one run, on this machine:
    ``scenario`` executable's ``main()`` (Simulator at its default 51.2 kHz, an .npz per run):
    simulated seconds per CPU second;
 3. scaling with workers, as bench_atlas.py has it: ``T(N) = t_fixed + makespan of the measured
-   run CPU times on N workers`` (longest first), t_fixed the wall time of a one-run corpus
-   on the warm cluster.
+   task CPU times on N workers`` (longest first), t_fixed the wall time of a one-run corpus
+   on the warm cluster.  A task is a batch of a condition's replicates (they share one
+   simulation; ``--batch 1``: one run per task, more tasks to spread).
 
     eval "$(./run env)"; python bench/bench_dataset.py [--runs 100 --duration 2 --workers 2]
 
@@ -59,10 +60,10 @@ def corpus(folder: str, duration: float, replicates: int, limit: int):
     return design, plan(design)[:limit]
 
 
-def timed_build(client, design, runs, folder: str):
+def timed_build(client, design, runs, folder: str, batch: int = 0):
     cpu = {}
     t0 = time.perf_counter()
-    build(design, runs, folder, client, cpu_s=cpu)
+    build(design, runs, folder, client, cpu_s=cpu, batch=batch)
     return time.perf_counter() - t0, [cpu[k] for k in sorted(cpu)]
 
 
@@ -71,6 +72,8 @@ def main() -> None:
     ap.add_argument('--runs', type=int, default=100)
     ap.add_argument('--duration', type=float, default=2.0)
     ap.add_argument('--workers', type=int, default=2)
+    ap.add_argument('--batch', type=int, default=0,
+                    help='replicates per task (dataset --batch; 0: a condition\'s)')
     ap.add_argument('--baseline-runs', type=int, default=0,
                     help='scenario runs in the serial loop (default: as many as --runs)')
     args = ap.parse_args()
@@ -84,15 +87,16 @@ def main() -> None:
             warm_design, warm = corpus(tmp, 0.05, 1, args.workers)
             timed_build(client, warm_design, warm, os.path.join(tmp, 'warm'))  # numba caches
             t_fixed, _ = timed_build(client, warm_design, warm[:1], os.path.join(tmp, 'one'))
-            wall, cpu = timed_build(client, design, runs, os.path.join(tmp, 'corpus'))
+            wall, cpu = timed_build(client, design, runs, os.path.join(tmp, 'corpus'),
+                                    args.batch)
         finally:
             close_quietly(client, cluster)
         sim_s = len(runs) * args.duration
         print(f'corpus: {len(runs)} runs of {args.duration:g} s (DAQ {design.sensors.daq_rate:g}'
-              f' Hz x {design.sensors.daq_oversampling}, {len(design.channels)} channels), '
-              f'{args.workers} workers: {wall:.1f} s wall, {sim_s / wall:.3f} simulated s per '
-              f'wall s; runs {sum(cpu):.1f} CPU s in all: {sim_s / sum(cpu):.3f} simulated s per'
-              f' CPU s')
+              f' Hz x {design.sensors.daq_oversampling}, {len(design.channels)} channels) in '
+              f'{len(cpu)} tasks (batch {args.batch}), {args.workers} workers: {wall:.1f} s '
+              f'wall, {sim_s / wall:.3f} simulated s per wall s; tasks {sum(cpu):.1f} CPU s in '
+              f'all: {sim_s / sum(cpu):.3f} simulated s per CPU s')
         n_base = args.baseline_runs or len(runs)
         scen = os.path.join(tmp, 'scenario.yaml')
         scenario_cli.main([_write(scen, runs[0].condition.scenario_text), '-o',
@@ -109,7 +113,7 @@ def main() -> None:
           f' {base_sim / base_cpu:.3f} simulated s per CPU s')
     ratio = (sim_s / sum(cpu)) / (base_sim / base_cpu)
     print(f'corpus / serial scenario per CPU second: {ratio:.2f}')
-    print(f'fixed cost (one-run corpus on the warm cluster): {t_fixed:.2f} s; run CPU times '
+    print(f'fixed cost (one-run corpus on the warm cluster): {t_fixed:.2f} s; task CPU times '
           f'{min(cpu):.2f} .. {max(cpu):.2f} s')
     for n in (1, 2, 4, 8, 16, 32, 64):
         est = t_fixed + makespan(cpu, n)

@@ -38,6 +38,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help='join this Dask scheduler instead of starting a LocalCluster')
     ap.add_argument('--timeout', type=float_in(0.0, lo_open=True), default=10.0,
                     help='seconds to wait for the scheduler (default 10)')
+    ap.add_argument('--batch', type=int_in(0), default=0,
+                    help='replicates of one condition per task: they share one simulation '
+                    '(their seeds differ in the DAQ noise only); 0 = all of a condition\'s '
+                    '(default); 1 = one run per task, the most parallel')
     ap.add_argument('--dry-run', action='store_true',
                     help='check the design, print the runs and the size estimate, run nothing')
     ap.add_argument('--no-progress', action='store_true', help='no progress bar on stderr')
@@ -79,7 +83,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         rows, reused, files = build(design, runs, args.out, client, args.resume,
                                     on_run=lambda done, start: bar.update(done, start),
-                                    on_stale=lambda k, why: stale.append(why))
+                                    on_stale=lambda k, why: stale.append(why),
+                                    batch=args.batch)
     except KeyboardInterrupt:
         print(f'\ninterrupted: the finished runs are in {args.out}; rerun the same command '
               'with --resume', file=sys.stderr)

@@ -12,6 +12,7 @@ same bytes however it was spread.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
@@ -23,8 +24,8 @@ from .card import CARD, card_text
 from .design import Design
 from .errors import CorpusError
 from .index import INDEX_CSV, INDEX_PARQUET, write_index
-from .plan import RunSpec
-from .run import ROW_FIELDS, row_of, run_task, sha256
+from .plan import batches, RunSpec
+from .run import ROW_FIELDS, rows_of, run_task, sha256
 
 TILES = '.tiles'
 DESIGN_COPY = 'design.yaml'
@@ -65,49 +66,65 @@ def _files_match(out: str, row: Dict[str, Any]) -> bool:
     return True
 
 
-def drop_stale(out: str, tiles_dir: str, runs: Sequence[RunSpec],
+def task_key(tasks: Sequence[Tuple[RunSpec, ...]]) -> str:
+    """The tiles' job key: the design's and the grouping of the runs into tasks, so that a
+    resume with another ``batch`` reuses nothing (a slot would hold other runs)."""
+    sizes = ','.join(str(len(t)) for t in tasks)
+    return hashlib.sha256(f'{tasks[0][0].key}|{sizes}'.encode()).hexdigest()
+
+
+def drop_stale(out: str, tiles_dir: str, tasks: Sequence[Tuple[RunSpec, ...]],
                on_stale: Optional[Callable[[int, str], None]] = None) -> None:
-    """Before a resume: forget the rows whose files are missing or changed (run again)."""
-    for k, spec in enumerate(runs):
-        arrays, _ = load_tile(tiles_dir, k, spec.key, ROW_FIELDS)
-        if arrays is not None and not _files_match(out, row_of(arrays)):
+    """Before a resume: forget the batches with a run whose files are missing or changed
+    (they are run again)."""
+    key = task_key(tasks)
+    for k, batch in enumerate(tasks):
+        arrays, _ = load_tile(tiles_dir, k, key, ROW_FIELDS)
+        if arrays is None:
+            continue
+        bad = [r['run'] for r in rows_of(arrays) if not _files_match(out, r)]
+        if bad:
             os.remove(tile_path(tiles_dir, k))
             if on_stale:
-                on_stale(k, f'{spec.name}: its files are missing or changed')
+                on_stale(k, f'{", ".join(bad)}: files missing or changed')
 
 
 def build(design: Design, runs: Sequence[RunSpec], out: str, client: Any,
           resume: bool = False, on_run: Optional[Callable[[int, int], None]] = None,
           on_stale: Optional[Callable[[int, str], None]] = None,
-          cpu_s: Optional[Dict[int, float]] = None
+          cpu_s: Optional[Dict[int, float]] = None, batch: int = 0
           ) -> Tuple[List[Dict[str, Any]], int, List[str]]:
     """Run (or reuse) every run; returns (index rows, runs reused, files of the corpus).
-    ``cpu_s`` (when given) receives the CPU time of every run computed, by run index."""
+    Tasks are batches of at most ``batch`` replicates (0: a condition's).  ``cpu_s`` (when
+    given) receives the CPU time of every task computed, by task index."""
     if not runs:
         raise CorpusError(f'{design.source}: the design has no runs')
     os.makedirs(out, exist_ok=True)
     tiles_dir = os.path.join(out, TILES)
+    tasks = batches(runs, batch)
     if resume:
-        drop_stale(out, tiles_dir, runs, on_stale)
+        drop_stale(out, tiles_dir, tasks, on_stale)
     rows: List[Optional[Dict[str, Any]]] = [None] * len(runs)
     done = [0, 0]
 
     def put(k: int, arrays: Dict[str, np.ndarray], reused: bool) -> None:
-        row = row_of(arrays)
-        if not reused:
-            _atomic(os.path.join(out, row['file']), arrays['mcap'].tobytes())
-            if row.get('parquet_file'):
-                _atomic(os.path.join(out, row['parquet_file']), arrays['parquet'].tobytes())
-            if cpu_s is not None:
-                cpu_s[k] = float(arrays['cpu_s'])
-        rows[k] = row
-        done[0] += 1
-        done[1] += int(reused)
+        for j, (spec, row) in enumerate(zip(tasks[k], rows_of(arrays))):
+            if not reused:
+                _atomic(os.path.join(out, row['file']), arrays[f'mcap_{j}'].tobytes())
+                if row.get('parquet_file'):
+                    _atomic(os.path.join(out, row['parquet_file']),
+                            arrays[f'parquet_{j}'].tobytes())
+            rows[spec.index] = row
+        if cpu_s is not None and not reused:
+            cpu_s[k] = float(arrays['cpu_s'])
+        done[0] += len(tasks[k])
+        done[1] += len(tasks[k]) if reused else 0
         if on_run:
             on_run(done[0], done[1])
 
-    reused = map_tiles(client, run_task, list(runs), runs[0].key, tiles_dir, ROW_FIELDS,
-                       resume, put, 'corpus', on_stale)
+    map_tiles(client, run_task, tasks, task_key(tasks), tiles_dir, ROW_FIELDS, resume, put,
+              'corpus', on_stale)
+    reused = done[1]
     final = [r for r in rows if r is not None]
     files = finish(design, final, out)
     shutil.rmtree(tiles_dir, ignore_errors=True)

@@ -226,6 +226,19 @@ def plan(design: Design) -> List[RunSpec]:
     return runs
 
 
+def batches(runs: Sequence[RunSpec], size: int = 0) -> List[Tuple[RunSpec, ...]]:
+    """The runs in tasks: consecutive replicates of one condition, at most ``size`` (0: all
+    of a condition's) per task.  A pure function of the plan, so the tile slots of a resumed
+    build are those of the first."""
+    out: List[Tuple[RunSpec, ...]] = []
+    for r in runs:
+        if out and out[-1][0].condition == r.condition and (size <= 0 or len(out[-1]) < size):
+            out[-1] = out[-1] + (r,)
+        else:
+            out.append((r,))
+    return out
+
+
 def _sensor_values(design: Design) -> Dict[str, Any]:
     from dataclasses import fields
     return {f.name: getattr(design.sensors, f.name) for f in fields(design.sensors)

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 import io
 import json
 import math
-from typing import Any, Dict, List, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -165,44 +165,66 @@ def _qos(spec: Tuple[Any, ...]) -> Any:
     return schemas.qos_from_tuple(spec)
 
 
+class _Replicate:
+    """One run of a batch: its DAQ chain (its own noise seed), its file, its DAQ arrays."""
+
+    def __init__(self, spec: RunSpec, params: GearParams) -> None:
+        self.spec = spec
+        self.settings = NodeSettings().with_changes(**spec.settings)
+        cfg = daq_config(self.settings)
+        self.cfg = replace(cfg, channels=tuple(c for c in cfg.channels
+                                               if c.name in spec.channels))
+        self.daq = new_daq(self.cfg)
+        self.out = _Writer(spec, self.settings, daq_fields(self.cfg), params)
+        self.t: List[np.ndarray] = []
+        self.v: List[np.ndarray] = []
+
+    def sense(self, chunk: Any, inputs: Optional[np.ndarray], stamp: int) -> int:
+        cols: Dict[str, np.ndarray] = {'t': np.empty(0)}
+        vals = np.empty((0, len(self.cfg.channels)))
+        if inputs is not None:
+            b = self.daq.push(float(chunk.samples.t[0]), inputs)
+            cols['t'], vals = b.t, b.values
+        for j, c in enumerate(self.cfg.channels):
+            cols[c.name] = vals[:, j]
+        self.t.append(cols['t'])
+        self.v.append(vals)
+        self.out.cloud('daq', stamp, cols)
+        return len(cols['t'])
+
+
 def run(spec: RunSpec) -> RunOutput:
     """Simulate one run and write its compact MCAP; the ground truth comes from the run."""
-    settings = NodeSettings().with_changes(**spec.settings)
-    cfg = daq_config(settings)
-    cfg = replace(cfg, channels=tuple(c for c in cfg.channels if c.name in spec.channels))
-    daq = new_daq(cfg)
-    scenario = Scenario.from_text(spec.condition.scenario_text, spec.base, source=spec.name)
+    return run_batch([spec])[0]
+
+
+def run_batch(specs: Sequence[RunSpec]) -> List[RunOutput]:
+    """Runs of one condition that differ only in their seed (replicates): the simulation is
+    the same for all of them (the seed is the DAQ noise's), so it runs once and each run gets
+    its own DAQ chain and file, the same bytes as when it is run alone."""
+    first = specs[0]
+    if any(s.condition != first.condition or s.settings.keys() != first.settings.keys()
+           for s in specs):
+        raise ValueError('a batch holds replicates of one condition')
+    scenario = Scenario.from_text(first.condition.scenario_text, first.base, source=first.name)
     params = scenario.start_params()
-    sim = Simulator(params, sample_rate=settings.fine_rate)
-    out = _Writer(spec, settings, daq_fields(cfg), params)
+    reps = [_Replicate(s, params) for s in specs]
+    sim = Simulator(params, sample_rate=reps[0].settings.fine_rate)
     tracker = PhaseTracker(float(sim.state[PHI]), sim.tau)
     d = sim.derived
-    daq_t: List[np.ndarray] = []
-    daq_v: List[np.ndarray] = []
     applied: List[Tuple[float, Dict[str, Any]]] = []
     counts = {'daq_samples': 0, 'events': 0, 'poincare': 0, 'tacho_pulses': 0, 'chunks': 0}
     last = (np.empty(0), np.empty(0))
     cycle_starts: List[np.ndarray] = []
     diverged = False
-    for chunk, t0, changes in iter_scenario(scenario, sim, spec.duration):
+    for chunk, t0, changes in iter_scenario(scenario, sim, first.duration):
         stamp = int(messages.to_ns(np.array([chunk.t_start]))[0])
         if changes:
             applied.append((chunk.t_start, dict(changes)))
-            out.changes(stamp, changes)
-        out.clock_to(chunk.t_end)
         fine = chunk.samples
-        cols: Dict[str, np.ndarray] = {'t': np.empty(0)}
-        vals = np.empty((0, len(cfg.channels)))
-        if len(fine) and not chunk.diverged:
-            b = daq.push(float(fine.t[0]), channel_inputs(fine, cfg.channels))
-            cols['t'], vals = b.t, b.values
-        for j, c in enumerate(cfg.channels):
-            cols[c.name] = vals[:, j]
-        daq_t.append(cols['t'])
-        daq_v.append(vals)
-        out.cloud('daq', stamp, cols)
+        inputs = (channel_inputs(fine, reps[0].cfg.channels)
+                  if len(fine) and not chunk.diverged else None)
         p = chunk.poincare
-        out.cloud('poincare', stamp, cloud.poincare_columns(p, d.b_c, d.omega_n))
         cycle_starts.append(np.column_stack([p.t, np.rint(p.phi_total / TWO_PI)]))
         y = sim.state
         _, pulses = tracker.advance(sim.tau, float(y[PHI]), sim.params.omega_h, d.omega_n,
@@ -210,26 +232,43 @@ def run(spec: RunSpec) -> RunOutput:
         ev = Events.concat([chunk.events, tacho_events(pulses)])
         st = np.concatenate([last[0], fine.t]) if len(fine) else last[0]
         sd = np.concatenate([last[1], fine.delta]) if len(fine) else last[1]
-        out.cloud('events', stamp, _sorted_events(ev, st, sd))
+        pcols = cloud.poincare_columns(p, d.b_c, d.omega_n)
+        ecols = _sorted_events(ev, st, sd)
+        n_daq = 0
+        for rep in reps:
+            if changes:
+                rep.out.changes(stamp, changes)
+            rep.out.clock_to(chunk.t_end)
+            n_daq = rep.sense(chunk, inputs, stamp)
+            rep.out.cloud('poincare', stamp, pcols)
+            rep.out.cloud('events', stamp, ecols)
         if len(fine):
             last = (fine.t[-1:], fine.delta[-1:])
-        counts['daq_samples'] += len(cols['t'])
+        counts['daq_samples'] += n_daq
         counts['events'] += len(ev)
         counts['poincare'] += len(p)
         counts['tacho_pulses'] += len(pulses)
         counts['chunks'] += 1
         diverged = diverged or chunk.diverged
-    truth = ground_truth(spec, applied, np.concatenate(cycle_starts) if cycle_starts
-                         else np.empty((0, 2)), sim)
-    rec = out.rec
-    rec.add_metadata(contract.PARAMETERS_RECORD, parameter_record(params, settings))
+    starts = np.concatenate(cycle_starts) if cycle_starts else np.empty((0, 2))
+    return [_finish(rep, scenario, params, applied, starts, sim, dict(counts), diverged)
+            for rep in reps]
+
+
+def _finish(rep: _Replicate, scenario: Scenario, params: GearParams,
+            applied: List[Tuple[float, Dict[str, Any]]], starts: np.ndarray, sim: Simulator,
+            counts: Dict[str, int], diverged: bool) -> RunOutput:
+    truth = ground_truth(rep.spec, applied, starts, sim)
+    rec = rep.out.rec
+    rec.add_metadata(contract.PARAMETERS_RECORD, parameter_record(params, rep.settings))
     rec.add_metadata(contract.RECORDING_RECORD, LIBRARY_RECORD)
-    rec.add_metadata(contract.GROUND_TRUTH_RECORD, truth_record(spec, scenario, truth, sim))
+    rec.add_metadata(contract.GROUND_TRUTH_RECORD, truth_record(rep.spec, scenario, truth, sim))
     rec.close()
-    t = np.concatenate(daq_t) if daq_t else np.empty(0)
-    v = np.concatenate(daq_v) if daq_v else np.empty((0, len(cfg.channels)))
-    channels = {c.name: v[:, j].astype(np.float32) for j, c in enumerate(cfg.channels)}
-    return RunOutput(out.stream.getvalue(), t, channels, truth, counts, diverged)
+    n = len(rep.cfg.channels)
+    t = np.concatenate(rep.t) if rep.t else np.empty(0)
+    v = np.concatenate(rep.v) if rep.v else np.empty((0, n))
+    channels = {c.name: v[:, j].astype(np.float32) for j, c in enumerate(rep.cfg.channels)}
+    return RunOutput(rep.out.stream.getvalue(), t, channels, truth, counts, diverged)
 
 
 def ground_truth(spec: RunSpec, applied: List[Tuple[float, Dict[str, Any]]],

@@ -6,8 +6,11 @@ index row, a few MB) and the client writes the files as each run finishes.  The 
 the tile file of :func:`gear_dyn_ros.analysis.explore.tiles.map_tiles`, so ``--resume`` finds
 it; the run's files are checked against its SHA-256 before a row is reused.
 
-A lanes backend can later batch runs of one structure (same scenario text but seeds and
-faults) in one task: :func:`run_task` is the only entry point the scheduler sees.
+One task is a batch of replicates of one condition (:func:`gear_dyn_ros.corpus.plan.
+batches`): their simulation is the same, so it runs once and only the DAQ chain (its noise
+seed) and the file are per run.  A lanes backend would batch wider (runs of one structure,
+different faults, one lane each) behind the same entry point, :func:`run_task`, the only one
+the scheduler sees.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import hashlib
 import io
 import json
 import math
-from typing import Any, Dict
+from typing import Any, Dict, List, Sequence
 
 import numpy as np
 
@@ -77,23 +80,28 @@ def index_row(spec: RunSpec, out: Any, files: Dict[str, bytes]) -> Dict[str, Any
     return {k: _cell(v) for k, v in row.items()}
 
 
-def run_task(spec: RunSpec) -> Dict[str, np.ndarray]:
-    """The task: simulate, encode, hash.  Returns ``row`` (JSON), the files as uint8 and
-    ``cpu_s``, the CPU time the run took (scaling estimates; not part of the corpus)."""
+def run_task(specs: Sequence[RunSpec]) -> Dict[str, np.ndarray]:
+    """The task: simulate a batch of replicates (:func:`gear_dyn_ros.corpus.plan.batches`),
+    encode, hash.  Returns ``row`` (the rows as a JSON list), each run's files as uint8
+    (``mcap_<j>``, ``parquet_<j>``) and ``cpu_s``, the CPU time the batch took (scaling
+    estimates; not part of the corpus)."""
     import time
-    from .record import run
+    from .record import run_batch
     cpu0 = time.process_time()
-    out = run(spec)
-    files = {'mcap': out.mcap}
-    if spec.parquet:
-        files['parquet'] = parquet_bytes(out.daq_t, out.daq)
-    row = index_row(spec, out, files)
-    arrays = {'row': np.frombuffer(json.dumps(row, sort_keys=False).encode(), dtype=np.uint8)}
-    for k, v in files.items():
-        arrays[k] = np.frombuffer(v, dtype=np.uint8)
-    arrays['cpu_s'] = np.array(time.process_time() - cpu0)     # for scaling, not the index
+    rows = []
+    arrays: Dict[str, np.ndarray] = {}
+    for j, (spec, out) in enumerate(zip(specs, run_batch(specs))):
+        files = {'mcap': out.mcap}
+        if spec.parquet:
+            files['parquet'] = parquet_bytes(out.daq_t, out.daq)
+        rows.append(index_row(spec, out, files))
+        for k, v in files.items():
+            arrays[f'{k}_{j}'] = np.frombuffer(v, dtype=np.uint8)
+    arrays['row'] = np.frombuffer(json.dumps(rows).encode(), dtype=np.uint8)
+    arrays['cpu_s'] = np.array(time.process_time() - cpu0)
     return arrays
 
 
-def row_of(arrays: Dict[str, np.ndarray]) -> Dict[str, Any]:
+def rows_of(arrays: Dict[str, np.ndarray]) -> List[Dict[str, Any]]:
+    """The index rows of a batch's result (or of its tile file)."""
     return json.loads(bytes(arrays['row']).decode())

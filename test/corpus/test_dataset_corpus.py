@@ -199,8 +199,10 @@ def test_a_real_scheduler_with_two_workers_gives_the_same_bytes(design, referenc
 
 
 def test_a_killed_client_resumes_to_the_same_bytes(design, reference, tmp_path):
+    """One run per task here (--batch 1), the reference in batches of replicates: the same
+    bytes either way."""
     out = tmp_path / 'corpus'
-    proc = _dataset(design, out, '--workers', '1', wait=False)
+    proc = _dataset(design, out, '--workers', '1', '--batch', '1', wait=False)
     try:
         t0 = time.monotonic()
         while time.monotonic() - t0 < 300:
@@ -212,9 +214,9 @@ def test_a_killed_client_resumes_to_the_same_bytes(design, reference, tmp_path):
         _kill(proc)                             # the client and its embedded cluster
     written = [n for n in os.listdir(out) if n.endswith('.mcap')]
     assert written and not (out / 'index.parquet').exists()
-    r = _dataset(design, out, '--workers', '2', '--resume')
+    r = _dataset(design, out, '--workers', '2', '--batch', '1', '--resume')
     reused = int(r.stdout.split(' reused')[0].rsplit('(', 1)[1])
-    assert reused >= len(written)             # a file is written after its row
+    assert reused >= len(written)             # one run per task: its file after its row
     bad = subprocess.run([sys.executable, '-m', 'gear_dyn_ros.cli.dataset', str(design),
                           '--out', str(out)], capture_output=True, text=True)
     assert bad.returncode == 2 and 'not empty' in bad.stderr       # a finished corpus
