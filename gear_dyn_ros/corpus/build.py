@@ -45,6 +45,9 @@ def check_folder(out: str, resume: bool) -> None:
             raise CorpusError(f'{out}: exists and is not a folder')
         return
     names = [n for n in os.listdir(out) if n != TILES]
+    if resume and INDEX_PARQUET in names and not os.path.isdir(os.path.join(out, TILES)):
+        raise CorpusError(f'{out}: a finished corpus (its index is written); nothing to '
+                          'resume')
     if names and not resume and not os.path.isdir(os.path.join(out, TILES)):
         raise CorpusError(f'{out}: not empty ({len(names)} entries); choose a new folder')
     if os.path.isdir(os.path.join(out, TILES)) and not resume:

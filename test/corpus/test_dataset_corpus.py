@@ -53,6 +53,12 @@ def _dataset(design, out, *extra, wait=True):
     return r
 
 
+def _run_exit(design, out, *extra):
+    return subprocess.run([sys.executable, '-m', 'gear_dyn_ros.cli.dataset', str(design),
+                           '--out', str(out), *extra], capture_output=True, text=True,
+                          timeout=300)
+
+
 def _kill(proc):
     try:
         os.killpg(proc.pid, signal.SIGKILL)
@@ -217,7 +223,8 @@ def test_a_killed_client_resumes_to_the_same_bytes(design, reference, tmp_path):
     r = _dataset(design, out, '--workers', '2', '--batch', '1', '--resume')
     reused = int(r.stdout.split(' reused')[0].rsplit('(', 1)[1])
     assert reused >= len(written)             # one run per task: its file after its row
-    bad = subprocess.run([sys.executable, '-m', 'gear_dyn_ros.cli.dataset', str(design),
-                          '--out', str(out)], capture_output=True, text=True)
+    bad = _run_exit(design, out)
     assert bad.returncode == 2 and 'not empty' in bad.stderr       # a finished corpus
+    again = _run_exit(design, out, '--resume')
+    assert again.returncode == 2 and 'nothing to resume' in again.stderr
     assert digests(out) == digests(reference)
