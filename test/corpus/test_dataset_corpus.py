@@ -228,3 +228,18 @@ def test_a_killed_client_resumes_to_the_same_bytes(design, reference, tmp_path):
     again = _run_exit(design, out, '--resume')
     assert again.returncode == 2 and 'nothing to resume' in again.stderr
     assert digests(out) == digests(reference)
+
+
+def test_analyze_reads_a_corpus_file_as_a_compact_recording(reference, tmp_path):
+    row = next(r for r in pq.read_table(reference / 'index.parquet').to_pylist()
+               if r['fault'] != 'none')
+    r = subprocess.run([sys.executable, '-m', 'gear_dyn_ros.cli.analyze',
+                        str(reference / row['file']), '--out', str(tmp_path), '--no-nvh'],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    reports = list(tmp_path.rglob('*.json'))
+    assert reports
+    text = reports[0].read_text()
+    assert '"compact"' in text
+    # two segments: healthy before the switch-on, cracked after
+    assert r.stdout.count('segment ') == 2, r.stdout
