@@ -80,9 +80,9 @@ def count_runs(design: Design) -> int:
     sizes = {f.name: len(f.levels) for f in design.factors}
     faults = [lv for lv, _ in next((f.levels for f in design.factors if f.name == 'fault'),
                                    ((Fault('none'), 0),))]
-    per_fault = math.prod(sizes.get(k, 1) for k in ('severity', 'tooth'))
+    sev, teeth = sizes.get('severity', 1), sizes.get('tooth', 1)
     rest = math.prod(n for k, n in sizes.items() if k not in ('fault', 'severity', 'tooth'))
-    n = sum(1 if f.healthy else per_fault for f in faults) * rest
+    n = sum(1 if f.healthy else sev * (teeth if f.tooth else 1) for f in faults) * rest
     return n * design.replicates
 
 
@@ -112,9 +112,13 @@ def scenario_text(design: Design, name: str, chosen: Dict[str, Any], fault: Faul
             initial[fault.tooth] = tooth
         on = design.fault_onset
         if design.fault_growth == 'ramp':
+            # reaching the level at the last update before the end: the value in force at
+            # the end of the run is the level itself (a change due at the very end is not
+            # applied, the run stops there)
+            over = design.duration - on
+            over = over - design.update_interval if over > 2 * design.update_interval else over
             initial[fault.magnitude] = 0.0
-            timeline[fault.magnitude] = [{'t': on, 'ramp_to': severity,
-                                          'over': design.duration - on}]
+            timeline[fault.magnitude] = [{'t': on, 'ramp_to': severity, 'over': over}]
         elif on > 0.0:
             initial[fault.magnitude] = 0.0
             timeline[fault.magnitude] = [{'t': on, 'set': severity}]
@@ -146,6 +150,8 @@ def conditions(design: Design) -> List[Condition]:
         if fault.healthy and any(combo[names.index(k)] for k in ('severity', 'tooth')
                                  if k in names):
             continue                    # one healthy condition per other combination
+        if not fault.tooth and 'tooth' in names and combo[names.index('tooth')]:
+            continue                    # a fault without a tooth: one condition per severity
         line = max(lines) if lines else design.line('factors')
         severity, tooth = 0.0, -1
         if not fault.healthy:
@@ -160,7 +166,8 @@ def conditions(design: Design) -> List[Condition]:
                 n = tooth_count(fault.tooth)
                 check(fault.tooth, tooth, design.source, t_line) if n else None
         labels = tuple((k, _label(v)) for k, v in chosen.items()
-                       if not (fault.healthy and k in ('severity', 'tooth')))
+                       if not (fault.healthy and k in ('severity', 'tooth'))
+                       and not (k == 'tooth' and not fault.tooth))
         name = f'condition {len(out)}'
         text = scenario_text(design, name, chosen, fault, severity, tooth)
         try:

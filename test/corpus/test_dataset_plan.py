@@ -111,3 +111,26 @@ def test_a_run_is_the_same_bytes_alone_and_in_its_batch(tmp_path):
     rows = rows_of(together)
     assert len({r['sha256'] for r in rows}) == 4
     assert len({(r['fault_onset_s'], r['severity_end'], r['tooth']) for r in rows}) == 1
+
+
+def test_a_fault_without_a_tooth_is_not_crossed_with_the_teeth(tmp_path):
+    path = tmp_path / 'runout.yaml'
+    path.write_text(textwrap.dedent(DESIGN.format(split='{by: seed}')).replace(
+        'pinion_crack, gear_crack', 'pinion_crack, gear_runout').replace(
+        'severity: [0.1, 0.2]', 'severity: [1.0e-5, 2.0e-5]'))
+    d = read_design(str(path))
+    runs = plan(d)
+    assert len(runs) == count_runs(d) == 2 * (1 + 2 * 2 + 2) * 4
+    runout = {r.condition.label for r in runs if r.condition.fault == 'gear_runout'}
+    assert len(runout) == 4 and not any('tooth' in label for label in runout)
+
+
+def test_a_growing_fault_reaches_its_level_by_the_end(tmp_path):
+    path = tmp_path / 'ramp.yaml'
+    path.write_text(textwrap.dedent(DESIGN.format(split='{by: seed}'))
+                    + 'fault_growth: ramp\nfault_onset: 0.01\n')
+    runs = plan(read_design(str(path)))
+    batch = next(b for b in batches(runs) if b[0].condition.fault == 'pinion_crack')
+    row = rows_of(run_task(batch[:1]))[0]
+    assert row['severity_end'] == batch[0].condition.severity
+    assert row['fault_set_s'] > 0.01            # the first non-zero value: one update later
