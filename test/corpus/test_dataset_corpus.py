@@ -1,6 +1,7 @@
 """A tiny corpus built three ways (embedded 2-worker cluster, a real ``dask scheduler`` with two
-``dask worker`` processes, a client killed once and resumed) is the same bytes; its index
-agrees with the ground truth inside the files, and the fault onset with the tacho."""
+``dask worker`` processes one of which is killed mid-run, a client killed once and resumed) is
+the same bytes; its index agrees with the ground truth inside the files, and the fault onset
+with the tacho."""
 
 import hashlib
 import math
@@ -190,17 +191,38 @@ def cluster():
     try:
         with Client(address, timeout=60) as c:
             c.wait_for_workers(2, timeout=120)
-        yield address
+        yield address, procs[1:]
     finally:
         for p in reversed(procs):
             _kill(p)
 
 
-def test_a_real_scheduler_with_two_workers_gives_the_same_bytes(design, reference, cluster,
-                                                                tmp_path):
+def _wait_for_a_run(out, proc, timeout=300.0):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if out.is_dir() and any(n.endswith('.mcap') for n in os.listdir(out)):
+            return
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.02)
+    raise AssertionError(f'no run file in {out} after {timeout} s')
+
+
+def test_a_real_scheduler_with_a_killed_worker_gives_the_same_bytes(design, reference,
+                                                                    cluster, tmp_path):
+    """Two `dask worker` processes, one SIGKILLed once the first run is written: its run
+    in flight is run again on the other."""
+    address, workers = cluster
     out = tmp_path / 'corpus'
-    r = _dataset(design, out, '--scheduler', cluster)
-    assert '0 reused' in r.stdout
+    proc = _dataset(design, out, '--scheduler', address, '--batch', '1', wait=False)
+    try:
+        _wait_for_a_run(out, proc)
+        _kill(workers[0])
+        stdout, stderr = proc.communicate(timeout=600)
+    finally:
+        if proc.poll() is None:
+            _kill(proc)
+    assert proc.returncode == 0, stderr
+    assert '0 reused' in stdout
     assert digests(out) == digests(reference)
 
 
@@ -210,12 +232,7 @@ def test_a_killed_client_resumes_to_the_same_bytes(design, reference, tmp_path):
     out = tmp_path / 'corpus'
     proc = _dataset(design, out, '--workers', '1', '--batch', '1', wait=False)
     try:
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 300:
-            if out.is_dir() and any(n.endswith('.mcap') for n in os.listdir(out)):
-                break
-            assert proc.poll() is None, proc.stderr.read()
-            time.sleep(0.02)
+        _wait_for_a_run(out, proc)
     finally:
         _kill(proc)                             # the client and its embedded cluster
     written = [n for n in os.listdir(out) if n.endswith('.mcap')]
