@@ -44,6 +44,34 @@ gear_dyn:
     pinion_runout_phase: 0.0             # [rad]
     gear_runout: 0.0                     # [m]
     gear_runout_phase: 0.0               # [rad]
+    # --- rolling-element bearings (docs/explanation/bearings.md) ---------------------------
+    pinion_bearing_elements: 9           # read-only; SKF 6205-2RS JEM (CWRU)
+    pinion_bearing_element_diameter: 0.007940039999999999  # [m]
+    pinion_bearing_pitch_diameter: 0.0390398  # [m]
+    pinion_bearing_contact_angle: 0.0    # [rad]
+    gear_bearing_elements: 9
+    gear_bearing_element_diameter: 0.007940039999999999
+    gear_bearing_pitch_diameter: 0.0390398
+    gear_bearing_contact_angle: 0.0
+    pinion_bearing_outer_severity: 0.0   # [N] peak impulse force; 0 = healthy
+    pinion_bearing_outer_size: 0.000178  # [m] defect width along the race
+    pinion_bearing_inner_severity: 0.0
+    pinion_bearing_inner_size: 0.000178
+    pinion_bearing_element_severity: 0.0
+    pinion_bearing_element_size: 0.000178
+    pinion_bearing_cage_severity: 0.0
+    pinion_bearing_cage_size: 0.000178
+    gear_bearing_outer_severity: 0.0
+    gear_bearing_outer_size: 0.000178
+    gear_bearing_inner_severity: 0.0
+    gear_bearing_inner_size: 0.000178
+    gear_bearing_element_severity: 0.0
+    gear_bearing_element_size: 0.000178
+    gear_bearing_cage_severity: 0.0
+    gear_bearing_cage_size: 0.000178
+    bearing_slip: 0.015                  # random slip of the impulse periods
+    pinion_unbalance: 0.0                # [kg m] m_u e
+    gear_unbalance: 0.0
     # --- numerics --------------------------------------------------------------------------
     steps_per_period: 256                # RK4 steps per mesh period
     split_at_clearances: true            # split steps at clearance crossings (4th order)

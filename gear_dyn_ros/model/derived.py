@@ -143,7 +143,9 @@ def _pack_faults(p: GearParams, d: Derived, v: np.ndarray) -> None:
 def has_faults(p: GearParams) -> bool:
     """Whether any seeded fault is active (a severity or amplitude above zero)."""
     return any(getattr(p, f'{b}_{k}') != 0.0 for b in ('pinion', 'gear')
-               for k in ('fault_severity', 'pitting_amplitude', 'runout'))
+               for k in ('fault_severity', 'pitting_amplitude', 'runout', 'unbalance',
+                         'bearing_outer_severity', 'bearing_inner_severity',
+                         'bearing_element_severity', 'bearing_cage_severity'))
 
 
 def lane_table(plist: List[GearParams], what: str) -> np.ndarray:
@@ -187,6 +189,19 @@ def static_equilibrium(p: GearParams) -> np.ndarray:
     return state
 
 
+def bearing_frequencies(p: GearParams, d: Optional[Derived] = None) -> Dict[str, float]:
+    """Shaft rates and bearing defect frequencies [Hz] at the current omega_h: keys
+    ``<shaft>_shaft_hz`` and ``<shaft>_bearing_<ftf|bpfo|bpfi|bsf>_hz`` (bearing_geometry.py)."""
+    d = derive(p) if d is None else d
+    out: Dict[str, float] = {}
+    for shaft, z in zip(('pinion', 'gear'), TEETH):
+        f_r = d.mesh_frequency_hz / z
+        out[f'{shaft}_shaft_hz'] = f_r
+        for name, f in p.bearing(shaft).frequencies(f_r).items():
+            out[f'{shaft}_bearing_{name}_hz'] = f
+    return out
+
+
 def describe(p: GearParams) -> str:
     """Human-readable table of the derived quantities, to check against the paper by hand."""
     d = derive(p)
@@ -212,5 +227,9 @@ def describe(p: GearParams) -> str:
     rows['load unit m_e b_c omega_n^2 [N]'] = f'{d.force_unit_mesh:.6g}'
     rows['pinion torque T1 = f_m F_unit r1 [N m]'] = f'{pinion_torque(p):.6g}'
     rows['force_sign'] = p.force_sign
+    for key, f in bearing_frequencies(p, d).items():
+        shaft, what = key.split('_', 1)
+        label = 'shaft rate' if what == 'shaft_hz' else what.split('_')[1].upper()
+        rows[f'{shaft} {label} at omega_h [Hz]'] = f'{f:.6g}'
     width = max(len(k) for k in rows)
     return '\n'.join(f'{k:<{width}}  {v}' for k, v in rows.items())

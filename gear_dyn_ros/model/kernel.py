@@ -20,7 +20,8 @@ Equations (eq. 21 with the readings documented in the README):
     D''   = a4 X1'' - a5 Y1'' - a6 Z1'' - a4 X2'' + a5 Y2'' + a6 Z2''
             - 2 zeta_m a6 D' - a6 K f(D) + f_m + f_e
     K = 1 - eps cos(phi),  f_e = lambda w_h^2 sin(phi),  f = dead zone (eq. 19)
-    (with seeded faults K and f_e gain the terms of faults.py)
+    (with seeded faults K and f_e gain the terms of faults.py; bearing defects and unbalance
+    add bearing_force.py's forces to the six bearing rows)
 
 Output rows (samples and Poincare points) are ``[tau, state(16), accelerations(7)]``;
 event rows are ``[tau, kind, channel, velocity, position]`` (positions named in layout.py).
@@ -41,6 +42,7 @@ import numpy as np
 
 from ..contract.events import (BACK_IMPACT, BACK_RELEASE, BEARING_CONTACT,  # noqa: F401
                                BEARING_RELEASE, DRIVE_CONTACT_LOSS, DRIVE_IMPACT)
+from .bearing_force import bearing_force, bearing_on, NO_BEARING
 from .faults import cycle_terms, HEALTHY, mesh_terms, runout_force
 from .layout import (C_EVENTS, C_NEXT_SAMPLE, C_POINCARE, C_SAMPLES, C_STATUS, C_STEPS, D,
                      E_CHANNEL, E_KIND, E_POSITION, E_TAU, E_VELOCITY, EVENT_ROW, MESH, N_CHANNELS,
@@ -106,14 +108,15 @@ def frozen(p):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def accelerations(y, q, cos_phi, sin_phi, g=HEALTHY, r=0.0):
+def accelerations(y, q, cos_phi, sin_phi, g=HEALTHY, r=0.0, bf=NO_BEARING):
     """The seven accelerations of eq. (21) at state y (array or tuple), ``q = frozen(p)``.
 
     The phase enters through its cos/sin only: the trigonometric calls dominated the cost, and
     the RK4 stage phases phi, phi + h w/2 and phi + h w follow from one pair by rotation.
     ``g`` = faults.cycle_terms of the mesh cycle and ``r`` the run-out excitation at this
     stage; a cycle without faults (flag g[7] = 0, the defaults) computes the paper's model with
-    exactly its operations.
+    exactly its operations.  ``bf`` = bearing_force.bearing_force at this stage (bearing defects
+    and unbalance on the bearing rows; flag b[6] = 0: none).
     """
     k_t = 1.0 - q[P_EPS] * cos_phi
     f_e = q[Q_FE] * sin_phi
@@ -133,6 +136,9 @@ def accelerations(y, q, cos_phi, sin_phi, g=HEALTHY, r=0.0):
     acc3 = -q[b + 3] * y[10] - q[k + 3] * dead_zone(y[3], q[c + 3]) + q[P_A] * n2
     acc4 = -q[b + 4] * y[11] - q[k + 4] * dead_zone(y[4], q[c + 4]) + q[Q_SA2] * n2
     acc5 = -q[b + 5] * y[12] - q[k + 5] * dead_zone(y[5], q[c + 5]) - q[P_A + 2] * n2
+    if bf[6] != 0.0:
+        acc0, acc1, acc2 = acc0 + bf[0], acc1 + bf[1], acc2 + bf[2]
+        acc3, acc4, acc5 = acc3 + bf[3], acc4 + bf[4], acc5 + bf[5]
     acc6 = (q[P_A + 3] * (acc0 - acc3) - q[P_A + 4] * (acc1 - acc4)
             - q[P_A + 5] * (acc2 - acc5) - q[Q_2ZETA_M_A6] * v_d - q[P_A + 5] * fd
             + q[P_F_M] + f_e)
@@ -140,9 +146,9 @@ def accelerations(y, q, cos_phi, sin_phi, g=HEALTHY, r=0.0):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def derivative(y, q, cos_phi, sin_phi, g=HEALTHY, r=0.0):
+def derivative(y, q, cos_phi, sin_phi, g=HEALTHY, r=0.0, bf=NO_BEARING):
     """F(y) over the 14 dynamic entries as a tuple: velocities, then accelerations."""
-    a = accelerations(y, q, cos_phi, sin_phi, g, r)
+    a = accelerations(y, q, cos_phi, sin_phi, g, r, bf)
     return (y[7], y[8], y[9], y[10], y[11], y[12], y[13],
             a[0], a[1], a[2], a[3], a[4], a[5], a[6])
 
@@ -193,18 +199,20 @@ def max_abs(o):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def rk4_core(y, k1, h, q, cm, sm, c1, s1, g=HEALTHY, rm=0.0, r1=0.0):
+def rk4_core(y, k1, h, q, cm, sm, c1, s1, g=HEALTHY, rm=0.0, r1=0.0, bm=NO_BEARING,
+             b1=NO_BEARING):
     """One classical RK4 step of the 14 dynamic entries from (y, k1 = F(y)); the one RK4 code.
 
     Stage phases are given by their cos/sin (cm, sm at the half step, c1, s1 at the end), so the
     phase itself is not a stage variable.  y and k1 are arrays or tuples; returns the new
     entries as a tuple.  ``g`` holds the mesh cycle's faults (faults.cycle_terms) for the
-    whole step, rm and r1 the run-out excitation at the half step and the end.
+    whole step, rm and r1 the run-out excitation at the half step and the end, bm and b1 the
+    bearing forces there.
     """
     hh = 0.5 * h
-    k2 = derivative(_axpy(y, hh, k1), q, cm, sm, g, rm)
-    k3 = derivative(_axpy(y, hh, k2), q, cm, sm, g, rm)
-    k4 = derivative(_axpy(y, h, k3), q, c1, s1, g, r1)
+    k2 = derivative(_axpy(y, hh, k1), q, cm, sm, g, rm, bm)
+    k3 = derivative(_axpy(y, hh, k2), q, cm, sm, g, rm, bm)
+    k4 = derivative(_axpy(y, h, k3), q, c1, s1, g, r1, b1)
     return _combine(y, h / 6.0, k1, k2, k3, k4)
 
 
@@ -228,9 +236,9 @@ def put(dst, src):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def rhs_trig(y, q, cos_phi, sin_phi, dy, g=HEALTHY, r=0.0):
+def rhs_trig(y, q, cos_phi, sin_phi, dy, g=HEALTHY, r=0.0, bf=NO_BEARING):
     """dy = F(y) given cos/sin of the phase and ``q = frozen(p)`` (faults: see derivative)."""
-    put(dy, derivative(y, q, cos_phi, sin_phi, g, r))
+    put(dy, derivative(y, q, cos_phi, sin_phi, g, r, bf))
     dy[PHI] = q[P_OMEGA_H]
     dy[MESH] = 0.0
 
@@ -239,15 +247,15 @@ def rhs_trig(y, q, cos_phi, sin_phi, dy, g=HEALTHY, r=0.0):
 def rhs(y, p, dy):
     """dy = F(y) for the full state (faults of y's mesh cycle); p = derived.pack's vector."""
     rhs_trig(y, frozen(p), math.cos(y[PHI]), math.sin(y[PHI]), dy, cycle_terms(y[MESH], p),
-             runout_force(y[MESH], y[PHI], p))
+             runout_force(y[MESH], y[PHI], p), bearing_force(y[MESH], y[PHI], p))
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def _rk4(y, k1, h, q, cm, sm, c1, s1, g, rm, r1, out):
+def _rk4(y, k1, h, q, cm, sm, c1, s1, g, rm, r1, out, bm=NO_BEARING, b1=NO_BEARING):
     """rk4_core on arrays: out = the step's end state (phase advanced by h omega_h).
 
     Returns max |out| so the caller can test divergence (NaN compares false)."""
-    o = rk4_core(y, k1, h, q, cm, sm, c1, s1, g, rm, r1)
+    o = rk4_core(y, k1, h, q, cm, sm, c1, s1, g, rm, r1, bm, b1)
     put(out, o)
     out[PHI] = y[PHI] + h * q[P_OMEGA_H]
     out[MESH] = y[MESH]
@@ -436,7 +444,8 @@ def _rk4_free(ya, da, hs, p, q, w, k_out):
     m = ya[MESH]
     return _rk4(ya, da, hs, q, math.cos(phi + 0.5 * hs * w), math.sin(phi + 0.5 * hs * w),
                 math.cos(phi + hs * w), math.sin(phi + hs * w), cycle_terms(m, p),
-                runout_force(m, phi + 0.5 * hs * w, p), runout_force(m, phi + hs * w, p), k_out)
+                runout_force(m, phi + 0.5 * hs * w, p), runout_force(m, phi + hs * w, p), k_out,
+                bearing_force(m, phi + 0.5 * hs * w, p), bearing_force(m, phi + hs * w, p))
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
@@ -580,8 +589,10 @@ def integrate(carry, p, run, out):
     cap_s, cap_p, cap_e = room(run, out)
     g = cycle_terms(y[MESH], p)
     run_on = p[P_RUN_ON] != 0.0
+    brg_on = bearing_on(p)
     if trig[T_VALID] == 0.0:
-        rhs_trig(y, q, trig[T_COS], trig[T_SIN], dy, g, runout_force(y[MESH], y[PHI], p))
+        rhs_trig(y, q, trig[T_COS], trig[T_SIN], dy, g, runout_force(y[MESH], y[PHI], p),
+                 bearing_force(y[MESH], y[PHI], p))
     for i in range(N_STATE):
         k1[i] = dy[i]
     c0 = trig[T_COS]
@@ -599,11 +610,13 @@ def integrate(carry, p, run, out):
         s1 = sm * c_half + cm * s_half
         rm = runout_force(y[MESH], y[PHI] + 0.5 * h * w, p) if run_on else 0.0
         r1 = runout_force(y[MESH], y[PHI] + h * w, p) if run_on else 0.0
-        big = _rk4(y, k1, h, q, cm, sm, c1, s1, g, rm, r1, y1)
+        bm = bearing_force(y[MESH], y[PHI] + 0.5 * h * w, p) if brg_on else NO_BEARING
+        b1 = bearing_force(y[MESH], y[PHI] + h * w, p) if brg_on else NO_BEARING
+        big = _rk4(y, k1, h, q, cm, sm, c1, s1, g, rm, r1, y1, bm, b1)
         if not big <= run.limit:      # also catches NaN
             status = DIVERGED
             break
-        rhs_trig(y1, q, c1, s1, d1, g, r1)
+        rhs_trig(y1, q, c1, s1, d1, g, r1, b1)
         crossed, busy = needs_finish(y, y1, q, run, pos[0], tau + h)
         if busy:
             status, c1, s1, pos = finish_step(tau, h, crossed, y, k1, y1, d1, c1, s1, p, q,

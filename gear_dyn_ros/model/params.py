@@ -16,6 +16,7 @@ import math
 from typing import Any, Dict, List
 
 from . import spec as _spec
+from .bearing_geometry import BearingGeometry, DEFAULT_BEARING
 from .faults import GEAR_TEETH, PINION_TEETH
 from .spec import param
 
@@ -38,6 +39,40 @@ PITTING_NOTE = ('at most 0.1 mm: the bump moves the mesh coordinate at about '
                 '0.8 (a/b_c) omega_h/width b_c omega_n; 1 mm at width 0.05 passed the default '
                 'divergence_limit (1000 b_c) and stalled the node; at a high omega_h keep that '
                 'velocity inside divergence_limit')
+
+
+_GEOMETRY = {
+    'elements': (DEFAULT_BEARING.n_elements, '1', 'number of rolling elements', 3, 100),
+    'element_diameter': (DEFAULT_BEARING.element_diameter, 'm', 'rolling-element diameter d',
+                         1e-4, 0.5),
+    'pitch_diameter': (DEFAULT_BEARING.pitch_diameter, 'm', 'pitch diameter D (> d)', 1e-3,
+                       2.0),
+    'contact_angle': (DEFAULT_BEARING.contact_angle, 'rad', 'contact angle alpha', 0.0, 1.5),
+}
+SIZE_NOTE = ('the pulse lasts size / (rolling surface speed); at most 2 mm, so that a pulse '
+             'stays shorter than a fifth of the inter-impulse period of the default bearing')
+UNBALANCE_NOTE = ('at most 1e-4 kg m: the force grows with Omega^2 (1e-5 kg m on the pinion '
+                  'at omega_h 1 is about 340 N); 1e-4 at omega_h 20 still deflects the pinion '
+                  'by less than 400 b_c, inside the default divergence_limit')
+
+
+def _bearing(what: str) -> Any:
+    """A read-only geometry field of one shaft's bearing (default DEFAULT_BEARING)."""
+    default, unit, text, lo, hi = _GEOMETRY[what]
+    return param(default, unit, f'{text} of the shaft\'s rolling-element bearing '
+                 f'(default {DEFAULT_BEARING.name})', lo=lo, hi=hi, read_only=True)
+
+
+def _severity(part: str, rate: str) -> float:
+    return param(0.0, 'N', f'{part} defect: peak force of its impulses (one per {rate}), on '
+                 'the shaft\'s bearing coordinates along the load line; 0 = healthy', lo=0.0,
+                 hi=1e4)
+
+
+def _size() -> float:
+    return param(0.178e-3, 'm', 'width of that defect along the race (sets the pulse '
+                 'duration with the rolling speed; default 0.007 in, the smallest CWRU '
+                 'defect)', lo=1e-5, hi=2e-3, note=SIZE_NOTE)
 
 
 @dataclass(frozen=True)
@@ -130,6 +165,42 @@ class GearParams:
                                'psi) at the gear shaft frequency', lo=0.0, hi=1e-3)
     gear_runout_phase: float = param(0.0, 'rad', 'psi of the gear run-out',
                                      lo=-2 * math.pi, hi=2 * math.pi)
+    # Rolling-element bearings (model/bearing_trains.py, docs/explanation/bearings.md): the
+    # geometry of each shaft's bearing (read-only; default the SKF 6205-2RS JEM of the CWRU
+    # data), localized defects (live; zero severity = healthy) and shaft unbalance (live).
+    pinion_bearing_elements: int = _bearing('elements')
+    pinion_bearing_element_diameter: float = _bearing('element_diameter')
+    pinion_bearing_pitch_diameter: float = _bearing('pitch_diameter')
+    pinion_bearing_contact_angle: float = _bearing('contact_angle')
+    gear_bearing_elements: int = _bearing('elements')
+    gear_bearing_element_diameter: float = _bearing('element_diameter')
+    gear_bearing_pitch_diameter: float = _bearing('pitch_diameter')
+    gear_bearing_contact_angle: float = _bearing('contact_angle')
+    pinion_bearing_outer_severity: float = _severity('outer race', 'BPFO')
+    pinion_bearing_outer_size: float = _size()
+    pinion_bearing_inner_severity: float = _severity('inner race', 'BPFI')
+    pinion_bearing_inner_size: float = _size()
+    pinion_bearing_element_severity: float = _severity('rolling element', '2 BSF')
+    pinion_bearing_element_size: float = _size()
+    pinion_bearing_cage_severity: float = _severity('cage', 'FTF')
+    pinion_bearing_cage_size: float = _size()
+    gear_bearing_outer_severity: float = _severity('outer race', 'BPFO')
+    gear_bearing_outer_size: float = _size()
+    gear_bearing_inner_severity: float = _severity('inner race', 'BPFI')
+    gear_bearing_inner_size: float = _size()
+    gear_bearing_element_severity: float = _severity('rolling element', '2 BSF')
+    gear_bearing_element_size: float = _size()
+    gear_bearing_cage_severity: float = _severity('cage', 'FTF')
+    gear_bearing_cage_size: float = _size()
+    bearing_slip: float = param(
+        0.015, '1', 'random slip of the bearing defects\' inter-impulse periods (standard '
+        'deviation as a fraction of the period; seeded by the noise seed)', lo=0.0, hi=0.05)
+    pinion_unbalance: float = param(
+        0.0, 'kg m', 'pinion shaft unbalance m_u e: force m_u e Omega^2 rotating with the '
+        'shaft angle in the x1-z1 plane', lo=0.0, hi=1e-4, note=UNBALANCE_NOTE)
+    gear_unbalance: float = param(
+        0.0, 'kg m', 'gear shaft unbalance m_u e: force m_u e Omega^2 rotating with the shaft '
+        'angle in the y2-z2 plane', lo=0.0, hi=1e-4, note=UNBALANCE_NOTE)
     # Numerics.
     steps_per_period: int = param(256, '1', 'RK4 steps per mesh period', lo=8, hi=100000)
     force_sign: str = param('consistent', '', "'consistent' (energy-consistent y sign) or "
@@ -154,6 +225,16 @@ class GearParams:
     def validate(self) -> None:
         """Raise ValueError with a clear reason if the set makes the model meaningless."""
         _spec.validate_fields(self)
+        for shaft in ('pinion', 'gear'):
+            self.bearing(shaft)
+
+    def bearing(self, shaft: str) -> BearingGeometry:
+        """The rolling-element bearing of ``shaft`` ('pinion' or 'gear'), checked."""
+        g = f'{shaft}_bearing_'
+        return BearingGeometry(getattr(self, g + 'elements'),
+                               getattr(self, g + 'element_diameter'),
+                               getattr(self, g + 'pitch_diameter'),
+                               getattr(self, g + 'contact_angle'), name=f'{shaft} bearing')
 
 
 SPECS = _spec.specs(GearParams)
@@ -162,6 +243,7 @@ STRUCTURAL = tuple(n for n, s in SPECS.items() if s.read_only)
 LIVE = tuple(n for n in PARAM_NAMES if n not in STRUCTURAL)
 FAULTS = tuple(n for n in PARAM_NAMES
                if n.startswith(('pinion_fault', 'gear_fault', 'pinion_pitting', 'gear_pitting',
-                                'pinion_runout', 'gear_runout')))
+                                'pinion_runout', 'gear_runout'))
+               or n.endswith(('_severity', '_size', '_unbalance')) or n == 'bearing_slip')
 UNITS = {n: s.unit for n, s in SPECS.items()}
 DESCRIPTIONS = {n: s.description for n, s in SPECS.items()}

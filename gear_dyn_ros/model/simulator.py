@@ -14,12 +14,13 @@ from typing import Optional, Sequence, TypeVar
 
 import numpy as np
 
-from . import kernel
+from . import bearing_trains, kernel
 from .derived import Derived, derive, pack, static_equilibrium
 from .faults import GEAR_TEETH, PINION_TEETH, stiffness_factor
 from .layout import (C_EVENTS, C_NEXT_SAMPLE, C_POINCARE, C_SAMPLES, C_STATUS, C_STEPS, D,
                      E_CHANNEL, E_KIND, E_POSITION, E_TAU, E_VELOCITY, EVENT_ROW, MESH, N_COORD,
-                     N_COUNTS, N_STATE, PHI, R_ACC, R_MESH, R_STATE, R_TAU, ROW, T_VALID, VEL)
+                     N_COUNTS, N_PARAMS, N_STATE, PHI, R_ACC, R_MESH, R_STATE, R_TAU, ROW,
+                     T_VALID, VEL)
 from .params import GearParams, STRUCTURAL
 from ..contract.events import CHANNEL_NAMES, KIND_NAMES  # noqa: F401 (re-exported)
 
@@ -182,11 +183,12 @@ class Simulator:
 
     def __init__(self, params: Optional[GearParams] = None, sample_rate: float = 51200.0,
                  state: Optional[np.ndarray] = None, events: bool = True,
-                 divergence_limit: float = DEFAULT_LIMIT) -> None:
+                 divergence_limit: float = DEFAULT_LIMIT, bearing_seed: int = 0) -> None:
         self._params = params if params is not None else GearParams()
         self._params.validate()
         self._derived = derive(self._params)
-        self._p = pack(self._params)
+        self._trains = bearing_trains.BearingTrains(bearing_seed)
+        self._p = self._packed(self._params, self._derived)
         self._dy_p: Optional[np.ndarray] = None     # the packed parameters F(y) was made with
         self._y = _full_state(state if state is not None else static_equilibrium(self._params))
         self._dy = np.zeros(N_STATE)
@@ -258,7 +260,7 @@ class Simulator:
         """Take a parameter set the caller has validated (the node validates once, on set)."""
         self._params = params
         self._derived = derive(params)
-        self._p = pack(params, self._derived)
+        self._p = self._packed(params, self._derived)
         # F(y) depends on the parameters: recompute it at the next step, unless they are the
         # very ones it was made with (a change undone before any step, or a no-op set): the
         # carried F(y) is then exactly what an uninterrupted run carries, whereas a recomputed
@@ -267,6 +269,30 @@ class Simulator:
         # without the change.
         same = self._dy_p is not None and np.array_equal(self._p, self._dy_p)
         self._trig[T_VALID] = 1.0 if same else 0.0
+
+    def _packed(self, params: GearParams, d: Derived) -> np.ndarray:
+        """derived.pack's vector, followed by the bearing block's header while a bearing defect
+        or an unbalance is set (or a defect's train has started): model/bearing_force.py."""
+        p = pack(params, d)
+        if bearing_trains.active(params) or any(t.started for t in self._trains.trains):
+            return np.concatenate([p, bearing_trains.header(params, d)])
+        return p
+
+    def _kernel_vector(self, n_steps: int) -> np.ndarray:
+        """The vector the kernel reads for the next n_steps: with the bearing block's impulse
+        rows for the phase span of those steps when there is a block."""
+        if self._p.shape[0] == N_PARAMS:
+            return self._p
+        phi0 = 2.0 * math.pi * self._y[MESH] + self._y[PHI]
+        phi1 = phi0 + n_steps * self.step * self._params.omega_h
+        head = self._p[N_PARAMS:]
+        return np.concatenate([self._p[:N_PARAMS], self._trains.block(
+            self._params, self._derived, head, phi0, phi1)])
+
+    @property
+    def bearing_seed(self) -> int:
+        """Seed of the bearing defects' slip streams."""
+        return self._trains.seed
 
     def set_sample_rate(self, sample_rate: float) -> None:
         """Output grid t_k = t_0 + k / rate, restarted right after the last sample emitted."""
@@ -310,11 +336,12 @@ class Simulator:
         diverged = False
         remaining = n_steps
         done = 0
+        kp = self._kernel_vector(n_steps)
         while remaining > 0:
             out = kernel.Outputs(np.empty((max(est_s, 4), ROW)), np.empty((est_p, ROW)),
                                  np.empty((cap_e, EVENT_ROW)), self._counts)
             run = kernel.Run(h, remaining, self._grid_tau0, dtau, self._events, self._limit)
-            kernel.integrate(self._carry, self._p, run, out)
+            kernel.integrate(self._carry, kp, run, out)
             self._dy_p = self._p
             c = self._counts
             parts_s.append(out.samples[:c[C_SAMPLES]])

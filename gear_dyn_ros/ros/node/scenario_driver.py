@@ -29,6 +29,7 @@ from rclpy.parameter import Parameter
 
 from ... import contract
 from ...model import GearParams, pinion_torque
+from ...model.derived import bearing_frequencies
 from ...model.params import FAULTS
 from ...scenario.build import RESERVED_FAULTS
 from ...scenario.cursor import ScenarioCursor
@@ -122,11 +123,26 @@ def active_faults(gear: GearParams) -> str:
     names = fault_names()
     out = []
     for n in names:
-        if n.endswith(('_severity', '_amplitude', '_runout')) and getattr(gear, n):
-            prefix = n if n.endswith('_runout') else n.rsplit('_', 1)[0]
+        if n.endswith(('_severity', '_amplitude', '_runout', '_unbalance')) and getattr(gear, n):
+            prefix = n if n.endswith(('_runout', '_unbalance')) else n.rsplit('_', 1)[0]
             out.append(' '.join(f'{m}={getattr(gear, m):g}' for m in names
                                 if m.startswith(prefix)))
     return '; '.join(out) or 'none'
+
+
+def bearings(gear: GearParams, sim: Any) -> Dict[str, Any]:
+    """Ground truth of the rolling-element bearings: each shaft's geometry, the slip seed and
+    the kinematic frequencies [Hz] at the shaft speed of the moment."""
+    out: Dict[str, Any] = {}
+    for shaft in ('pinion', 'gear'):
+        g = gear.bearing(shaft)
+        out[f'{shaft}_bearing'] = {'elements': g.n_elements,
+                                   'element_diameter': g.element_diameter,
+                                   'pitch_diameter': g.pitch_diameter,
+                                   'contact_angle': g.contact_angle}
+    out['seed'] = sim.bearing_seed
+    out['frequencies_hz'] = bearing_frequencies(gear, sim.derived)
+    return out
 
 
 class _Active:
@@ -266,6 +282,8 @@ class ScenarioDriver:
         gear = sim.params
         values: Dict[str, Any] = {'active_faults': active_faults(gear)}
         values.update({f'fault_{n}': getattr(gear, n) for n in fault_names()})
+        # the bearings' kinematic frequencies at the live shaft speed (what to look for)
+        values.update(bearing_frequencies(gear, sim.derived))
         values['scripted_changes_applied'] = self.applied
         values['scripted_changes_rejected'] = self.rejected
         active = self._active
@@ -302,6 +320,7 @@ class ScenarioDriver:
         data = {
             'written_at_sim_time_s': repr(sim.t),
             'faults': json.dumps({n: getattr(gear, n) for n in fault_names()}),
+            'bearings': json.dumps(bearings(gear, sim)),
             'scenario_path': active.path if active else '',
             'scenario_name': active.scenario.name if active else '',
             'scenario_started_at_s': repr(active.t_offset) if active else '',

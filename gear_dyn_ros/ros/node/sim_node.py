@@ -59,7 +59,8 @@ class SimNode(Node):
         warm_up(cfg)
         self._sim = sim = Simulator(gear, sample_rate=cfg.fine_rate, events=True,
                                     divergence_limit=parameters.effective_limit(
-                                        gear, cfg.divergence_limit))
+                                        gear, cfg.divergence_limit),
+                                    bearing_seed=cfg.noise_seed)
         self.emission = Emission(self)
         # ~/spectrum: Hann FFT of the housing accelerations at 4 Hz of simulation time
         spectrum = SpectrumStream(self)
