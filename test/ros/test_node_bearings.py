@@ -16,6 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 
@@ -50,12 +51,12 @@ class _Diagnostics:
         raise AssertionError('no ground truth status')
 
 
-def _run_to(node, t: float) -> None:
+def _run_to(node, t: float, executor=None) -> None:
     node.set_parameters([Parameter('stop_time', value=t)])
     for _ in range(100_000):
         if node.simulator.t >= t - 1e-12 and node.pacing.holding:
             return
-        rclpy.spin_once(node, timeout_sec=0.01)
+        rclpy.spin_once(node, executor=executor, timeout_sec=0.01)
     raise AssertionError(f'node did not reach {t}')
 
 
@@ -80,9 +81,28 @@ def node(tmp_path_factory):
     rclpy.shutdown()
 
 
-def test_live_defect_changes_are_seamless_and_refusals_change_nothing(node):
-    n, sink, _ = node
-    _run_to(n, 0.004)
+@pytest.fixture()
+def fresh():
+    """A node of its own (own context and name): its whole history is this test's."""
+    from rclpy.context import Context
+    from gear_dyn_ros.ros.node.sim_node import SimNode
+    ctx = Context()
+    rclpy.init(context=ctx)
+    values = dict(real_time_factor=0.0, status_period=0.0, omega_h=0.5, noise_seed=SEED,
+                  stop_time=0.001)
+    n = SimNode(context=ctx, parameter_overrides=[Parameter(k, value=v)
+                                                  for k, v in values.items()],
+                cli_args=['--ros-args', '-r', '__node:=gear_dyn_bearing_test'])
+    executor = SingleThreadedExecutor(context=ctx)
+    yield n, executor
+    executor.shutdown()
+    n.destroy_node()
+    rclpy.shutdown(context=ctx)
+
+
+def test_live_defect_changes_are_seamless_and_refusals_change_nothing(fresh):
+    n, executor = fresh
+    _run_to(n, 0.004, executor)
     tau1 = n.simulator.tau
     before = n.simulator.state
     changes = dict(pinion_bearing_outer_severity=150.0, pinion_bearing_inner_severity=80.0,
@@ -98,7 +118,7 @@ def test_live_defect_changes_are_seamless_and_refusals_change_nothing(node):
         result = n.set_parameters([Parameter(name, value=value)])[0]
         assert not result.successful and result.reason, name
         assert n.simulator.params == params and np.array_equal(n.simulator.state, state)
-    _run_to(n, 0.008)
+    _run_to(n, 0.008, executor)
     ref = Simulator(GearParams(omega_h=0.5), sample_rate=0.0, bearing_seed=SEED)
     ref.advance(tau1 / ref.derived.omega_n)
     assert ref.tau == tau1
@@ -118,8 +138,8 @@ def test_diagnostics_carry_the_defects_and_the_live_kinematic_frequencies(node):
         p = n.simulator.params
         for shaft, z in (('pinion', 8), ('gear', 41)):
             for name, f in _textbook(p, shaft, z).items():
-                got = float(truth[f'{shaft}_bearing_{name}_hz'])
-                assert got == pytest.approx(f, rel=1e-9), (shaft, name)
+                got = float(truth[f'{shaft}_bearing_{name}_hz'])      # printed to 6 digits
+                assert got == pytest.approx(f, rel=5e-6), (shaft, name)
         assert float(truth['fault_pinion_bearing_cage_severity']) == 25.0
         assert 'pinion_bearing_cage_severity=25' in truth['active_faults']
         assert 'fault_bearing_slip' in truth and 'fault_gear_unbalance' in truth
@@ -144,5 +164,10 @@ def test_the_recording_holds_the_bearing_ground_truth(node):
     assert 'bearing_slip' in faults
     bearings = json.loads(last['bearings'])
     assert bearings['seed'] == SEED
+    p = GearParams(omega_h=0.5)                     # the record at the start of the file
+    for shaft, z in (('pinion', 8), ('gear', 41)):
+        for name, f in _textbook(p, shaft, z).items():
+            got = bearings['frequencies_hz'][f'{shaft}_bearing_{name}_hz']
+            assert got == pytest.approx(f, rel=1e-9), (shaft, name)
     assert bearings['pinion_bearing']['elements'] == 9
     assert set(bearings['frequencies_hz']) >= {'pinion_bearing_bpfo_hz', 'gear_bearing_bsf_hz'}
