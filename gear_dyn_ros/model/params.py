@@ -243,7 +243,10 @@ STRUCTURAL = tuple(n for n, s in SPECS.items() if s.read_only)
 LIVE = tuple(n for n in PARAM_NAMES if n not in STRUCTURAL)
 FAULTS = tuple(n for n in PARAM_NAMES
                if n.startswith(('pinion_fault', 'gear_fault', 'pinion_pitting', 'gear_pitting',
-                                'pinion_runout', 'gear_runout'))
-               or n.endswith(('_severity', '_size', '_unbalance')) or n == 'bearing_slip')
+                                'pinion_runout', 'gear_runout')))
+BEARING_FAULTS = tuple(n for n in PARAM_NAMES
+                       if n.startswith(('pinion_bearing_', 'gear_bearing_'))
+                       and n.endswith(('_severity', '_size'))) + (
+    'bearing_slip', 'pinion_unbalance', 'gear_unbalance')
 UNITS = {n: s.unit for n, s in SPECS.items()}
 DESCRIPTIONS = {n: s.description for n, s in SPECS.items()}

@@ -30,7 +30,7 @@ from rclpy.parameter import Parameter
 from ... import contract
 from ...model import GearParams, pinion_torque
 from ...model.derived import bearing_frequencies
-from ...model.params import FAULTS
+from ...model.params import BEARING_FAULTS, FAULTS
 from ...scenario.build import RESERVED_FAULTS
 from ...scenario.cursor import ScenarioCursor
 from ...scenario.errors import ScenarioError
@@ -114,8 +114,9 @@ class _Reader:
 
 
 def fault_names() -> Tuple[str, ...]:
-    """The model's fault parameters (crack, pitting, run-out): its own list, model.params."""
-    return FAULTS
+    """The model's fault parameters (crack, pitting, run-out; bearing defects, slip and
+    unbalance): its own lists, model.params."""
+    return FAULTS + BEARING_FAULTS
 
 
 def active_faults(gear: GearParams) -> str:
