@@ -50,7 +50,9 @@ _GEOMETRY = {
     'contact_angle': (DEFAULT_BEARING.contact_angle, 'rad', 'contact angle alpha', 0.0, 1.5),
 }
 SIZE_NOTE = ('the pulse lasts size / (rolling surface speed); at most 2 mm, so that a pulse '
-             'stays shorter than a fifth of the inter-impulse period of the default bearing')
+             'stays shorter than a fifth of the inter-impulse period of the default bearing; '
+             'at least 0.05 mm, so that it spans about two RK4 steps of the pinion bearing at '
+             '256 steps per mesh period (the kernel sees the force at its stages only)')
 UNBALANCE_NOTE = ('at most 1e-4 kg m: the force grows with Omega^2 (1e-5 kg m on the pinion '
                   'at omega_h 1 is about 340 N); 1e-4 at omega_h 20 still deflects the pinion '
                   'by less than 400 b_c, inside the default divergence_limit')
@@ -72,7 +74,7 @@ def _severity(part: str, rate: str) -> float:
 def _size() -> float:
     return param(0.178e-3, 'm', 'width of that defect along the race (sets the pulse '
                  'duration with the rolling speed; default 0.007 in, the smallest CWRU '
-                 'defect)', lo=1e-5, hi=2e-3, note=SIZE_NOTE)
+                 'defect)', lo=5e-5, hi=2e-3, note=SIZE_NOTE)
 
 
 @dataclass(frozen=True)
