@@ -29,7 +29,8 @@ from rclpy.parameter import Parameter
 
 from ... import contract
 from ...model import GearParams, pinion_torque
-from ...model.params import FAULTS
+from ...model.derived import bearing_frequencies
+from ...model.params import BEARING_FAULTS, FAULTS
 from ...scenario.build import RESERVED_FAULTS
 from ...scenario.cursor import ScenarioCursor
 from ...scenario.errors import ScenarioError
@@ -113,8 +114,9 @@ class _Reader:
 
 
 def fault_names() -> Tuple[str, ...]:
-    """The model's fault parameters (crack, pitting, run-out): its own list, model.params."""
-    return FAULTS
+    """The model's fault parameters (crack, pitting, run-out; bearing defects, slip and
+    unbalance): its own lists, model.params."""
+    return FAULTS + BEARING_FAULTS
 
 
 def active_faults(gear: GearParams) -> str:
@@ -122,11 +124,26 @@ def active_faults(gear: GearParams) -> str:
     names = fault_names()
     out = []
     for n in names:
-        if n.endswith(('_severity', '_amplitude', '_runout')) and getattr(gear, n):
-            prefix = n if n.endswith('_runout') else n.rsplit('_', 1)[0]
+        if n.endswith(('_severity', '_amplitude', '_runout', '_unbalance')) and getattr(gear, n):
+            prefix = n if n.endswith(('_runout', '_unbalance')) else n.rsplit('_', 1)[0]
             out.append(' '.join(f'{m}={getattr(gear, m):g}' for m in names
                                 if m.startswith(prefix)))
     return '; '.join(out) or 'none'
+
+
+def bearings(gear: GearParams, sim: Any) -> Dict[str, Any]:
+    """Ground truth of the rolling-element bearings: each shaft's geometry, the slip seed and
+    the kinematic frequencies [Hz] at the shaft speed of the moment."""
+    out: Dict[str, Any] = {}
+    for shaft in ('pinion', 'gear'):
+        g = gear.bearing(shaft)
+        out[f'{shaft}_bearing'] = {'elements': g.n_elements,
+                                   'element_diameter': g.element_diameter,
+                                   'pitch_diameter': g.pitch_diameter,
+                                   'contact_angle': g.contact_angle}
+    out['seed'] = sim.bearing_seed
+    out['frequencies_hz'] = bearing_frequencies(gear, sim.derived)
+    return out
 
 
 class _Active:
@@ -266,6 +283,8 @@ class ScenarioDriver:
         gear = sim.params
         values: Dict[str, Any] = {'active_faults': active_faults(gear)}
         values.update({f'fault_{n}': getattr(gear, n) for n in fault_names()})
+        # the bearings' kinematic frequencies at the live shaft speed (what to look for)
+        values.update(bearing_frequencies(gear, sim.derived))
         values['scripted_changes_applied'] = self.applied
         values['scripted_changes_rejected'] = self.rejected
         active = self._active
@@ -302,6 +321,7 @@ class ScenarioDriver:
         data = {
             'written_at_sim_time_s': repr(sim.t),
             'faults': json.dumps({n: getattr(gear, n) for n in fault_names()}),
+            'bearings': json.dumps(bearings(gear, sim)),
             'scenario_path': active.path if active else '',
             'scenario_name': active.scenario.name if active else '',
             'scenario_started_at_s': repr(active.t_offset) if active else '',
