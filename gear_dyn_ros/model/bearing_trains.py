@@ -184,3 +184,20 @@ class BearingTrains:
             offset += pairs.size
             rows.append(pairs)
         return np.concatenate([h] + rows)
+
+    def packed(self, plain: np.ndarray, p: GearParams, d: Derived) -> np.ndarray:
+        """derived.pack's vector ``plain``, followed by the bearing block's header while a
+        bearing defect or an unbalance is set (or a defect's train has started):
+        model/bearing_force.py reads it."""
+        if active(p) or any(t.started for t in self.trains):
+            return np.concatenate([plain, header(p, d)])
+        return plain
+
+    def kernel_vector(self, packed: np.ndarray, n_plain: int, p: GearParams, d: Derived,
+                      phi0: float, phi1: float) -> np.ndarray:
+        """The vector the kernel reads while the phase goes from phi0 to about phi1: with the
+        bearing block's impulse rows for that span when there is a block."""
+        if packed.shape[0] == n_plain:
+            return packed
+        return np.concatenate([packed[:n_plain],
+                               self.block(p, d, packed[n_plain:], phi0, phi1)])

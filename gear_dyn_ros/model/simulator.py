@@ -271,23 +271,14 @@ class Simulator:
         self._trig[T_VALID] = 1.0 if same else 0.0
 
     def _packed(self, params: GearParams, d: Derived) -> np.ndarray:
-        """derived.pack's vector, followed by the bearing block's header while a bearing defect
-        or an unbalance is set (or a defect's train has started): model/bearing_force.py."""
-        p = pack(params, d)
-        if bearing_trains.active(params) or any(t.started for t in self._trains.trains):
-            return np.concatenate([p, bearing_trains.header(params, d)])
-        return p
+        return self._trains.packed(pack(params, d), params, d)
 
     def _kernel_vector(self, n_steps: int) -> np.ndarray:
-        """The vector the kernel reads for the next n_steps: with the bearing block's impulse
-        rows for the phase span of those steps when there is a block."""
-        if self._p.shape[0] == N_PARAMS:
-            return self._p
+        """The kernel's vector for the next n_steps (bearing impulse rows for their span)."""
         phi0 = 2.0 * math.pi * self._y[MESH] + self._y[PHI]
         phi1 = phi0 + n_steps * self.step * self._params.omega_h
-        head = self._p[N_PARAMS:]
-        return np.concatenate([self._p[:N_PARAMS], self._trains.block(
-            self._params, self._derived, head, phi0, phi1)])
+        return self._trains.kernel_vector(self._p, N_PARAMS, self._params, self._derived,
+                                          phi0, phi1)
 
     @property
     def bearing_seed(self) -> int:
