@@ -15,9 +15,10 @@ import numpy as np
 # The packed parameter vector's indices are named in layout.py (P_* re-exported here).
 from .faults import TEETH
 from .layout import (D, N_PARAMS, N_STATE, P_A, P_BACKLASH, P_BBAR, P_EPS,  # noqa: F401
-                     P_CRACK_S, P_CRACK_TOOTH, P_F_M, P_KBAR, P_LAMBDA, P_ME_M1, P_ME_M2,
-                     P_OMEGA_H, P_PIT_C0, P_PIT_F, P_PIT_INV, P_PIT_TOOTH, P_RUN_F, P_RUN_ON,
-                     P_RUN_PHASE, P_SPLIT, P_YSIGN, P_ZETA_B, P_ZETA_M, P_ZETA_M1, P_ZETA_M2)
+                     P_CRACK_S, P_CRACK_TOOTH, P_DAMP_FACTOR, P_DAMP_GATE, P_F_M, P_KBAR,
+                     P_LAMBDA, P_LOAD_GAIN, P_ME_M1, P_ME_M2, P_OMEGA_H, P_PIT_C0, P_PIT_F,
+                     P_PIT_INV, P_PIT_TOOTH, P_RUN_F, P_RUN_ON, P_RUN_PHASE, P_SPLIT, P_YSIGN,
+                     P_ZETA_B, P_ZETA_M, P_ZETA_M1, P_ZETA_M2)
 from .params import GearParams
 
 # Which body (0 pinion, 1 gear) each bearing coordinate belongs to, and the sign/coefficient
@@ -44,6 +45,9 @@ class Derived:
     backlash_bar: float        # b / b_c
     clearance_bar: List[float]  # b_ij / b_c
     ysign: float               # +1 consistent, -1 printed
+    damping_factor: float      # 2 or 4: the mesh row's damping factor * zeta_m * a6
+    load_gain: float           # 1 (load_term f_m) or a6 (a6_f_m): the mesh row's load gain f_m
+    contact_damping: bool      # mesh_damping in_contact: c_m delta' only while |delta| > b
     b_c: float
     k_m: float
     mesh_frequency_hz: float   # Omega_h / 2 pi at the current omega_h [Hz]
@@ -81,6 +85,9 @@ def derive(p: GearParams) -> Derived:
         backlash_bar=p.half_backlash / b_c,
         clearance_bar=[c / b_c for c in p.bearing_half_clearance],
         ysign=1.0 if p.force_sign == 'consistent' else -1.0,
+        damping_factor=float(p.mesh_damping_factor),
+        load_gain=a[5] if p.load_term == 'a6_f_m' else 1.0,
+        contact_damping=p.mesh_damping == 'in_contact',
         b_c=b_c, k_m=p.mesh_stiffness,
         mesh_frequency_hz=p.omega_h * omega_n / (2.0 * math.pi),
         force_unit_mesh=m_e * b_c * omega_n ** 2,
@@ -119,6 +126,9 @@ def pack(p: GearParams, d: Optional[Derived] = None) -> np.ndarray:
     v[P_F_M] = p.f_m
     v[P_YSIGN] = d.ysign
     v[P_SPLIT] = 1.0 if p.split_at_clearances else 0.0
+    v[P_DAMP_FACTOR] = d.damping_factor
+    v[P_LOAD_GAIN] = d.load_gain
+    v[P_DAMP_GATE] = 1.0 if d.contact_damping else 0.0
     _pack_faults(p, d, v)
     return v
 
@@ -172,12 +182,13 @@ def static_equilibrium(p: GearParams) -> np.ndarray:
     """Closed-form rest state (N_STATE entries, phi = 0, mesh cycle 0) at mean stiffness and no
     excitation.
 
-    With all velocities and accelerations zero, the mesh row gives a6 f(delta) = f_m, and each
-    bearing row k_ij f(X) = (mesh force coefficient) * (m_e/m_j) f(delta).
+    With all velocities and accelerations zero, the mesh row gives a6 f(delta) = f_m (with
+    load_term a6_f_m: f(delta) = f_m), and each bearing row
+    k_ij f(X) = (mesh force coefficient) * (m_e/m_j) f(delta).
     """
     d = derive(p)
     state = np.zeros(N_STATE)
-    f_delta = p.f_m / d.a[5]
+    f_delta = p.f_m if p.load_term == 'a6_f_m' else p.f_m / d.a[5]
     state[D] = _undo_dead_zone(f_delta, d.backlash_bar)
     for i in range(6):
         coef = FORCE_SIGN[i] * d.a[FORCE_COEF[i]] * (d.ysign if FORCE_YSIGNED[i] else 1.0)
@@ -211,5 +222,11 @@ def describe(p: GearParams) -> str:
     rows['load unit m_e b_c omega_n^2 [N]'] = f'{d.force_unit_mesh:.6g}'
     rows['pinion torque T1 = f_m F_unit r1 [N m]'] = f'{pinion_torque(p):.6g}'
     rows['force_sign'] = p.force_sign
+    rows['mesh_damping_factor: mesh row damping'] = (
+        f'{p.mesh_damping_factor} zeta_m a6 = {d.damping_factor * d.zeta_m * d.a[5]:.6g}')
+    rows['load_term: mesh row load'] = (
+        f"{'a6 f_m' if p.load_term == 'a6_f_m' else 'f_m'} = {d.load_gain * p.f_m:.6g}")
+    rows['mesh_damping'] = (p.mesh_damping + (' (c_m delta\' only while |delta| > b)'
+                                              if d.contact_damping else ''))
     width = max(len(k) for k in rows)
     return '\n'.join(f'{k:<{width}}  {v}' for k, v in rows.items())

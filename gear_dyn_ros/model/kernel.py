@@ -8,7 +8,7 @@ steps without a jump in the excitation; ``m`` counts the wraps of phi (mesh cycl
 integer with m' = 0), so the unwrapped phase is ``2 pi m + phi`` and the teeth in mesh are
 ``m mod z`` (the seeded faults of faults.py).
 
-Equations (eq. 21 with the readings documented in the README):
+Equations (eq. 21 with the readings documented in docs/model.md):
 
     N_j   = 2 zeta_mj D' + (m_e/m_j) K(phi) f(D)                  mesh force per m_j b_c w_n^2
     X1''  = -2 zeta_x1 X1' - kbar_x1 f(X1) - a1 N_1
@@ -18,8 +18,10 @@ Equations (eq. 21 with the readings documented in the README):
     Y2''  = -2 zeta_y2 Y2' - kbar_y2 f(Y2) + s a2 N_2
     Z2''  = -2 zeta_z2 Z2' - kbar_z2 f(Z2) - a3 N_2
     D''   = a4 X1'' - a5 Y1'' - a6 Z1'' - a4 X2'' + a5 Y2'' + a6 Z2''
-            - 2 zeta_m a6 D' - a6 K f(D) + f_m + f_e
+            - c zeta_m a6 D' - a6 K f(D) + g f_m + f_e
     K = 1 - eps cos(phi),  f_e = lambda w_h^2 sin(phi),  f = dead zone (eq. 19)
+    c = 2 (mesh_damping_factor 4: 4), g = 1 (load_term a6_f_m: a6); with mesh_damping
+    in_contact every D' above is 0 while |D| <= b (the teeth apart)
     (with seeded faults K and f_e gain the terms of faults.py)
 
 Output rows (samples and Poincare points) are ``[tau, state(16), accelerations(7)]``;
@@ -41,13 +43,15 @@ import numpy as np
 
 from ..contract.events import (BACK_IMPACT, BACK_RELEASE, BEARING_CONTACT,  # noqa: F401
                                BEARING_RELEASE, DRIVE_CONTACT_LOSS, DRIVE_IMPACT)
+from . import gate
 from .faults import cycle_terms, HEALTHY, mesh_terms, runout_force
 from .layout import (C_EVENTS, C_NEXT_SAMPLE, C_POINCARE, C_SAMPLES, C_STATUS, C_STEPS, D,
                      E_CHANNEL, E_KIND, E_POSITION, E_TAU, E_VELOCITY, EVENT_ROW, MESH, N_CHANNELS,
-                     N_STATE, P_A, P_BACKLASH, P_BBAR, P_EPS, P_F_M, P_KBAR, P_LAMBDA,
-                     P_ME_M1, P_ME_M2, P_OMEGA_H, P_RUN_ON, P_SPLIT, P_YSIGN, P_ZETA_M,
-                     P_ZETA_M1, P_ZETA_M2, PHI, Q_2ZETA_B, Q_2ZETA_M1, Q_2ZETA_M2, Q_2ZETA_M_A6,
-                     Q_FE, Q_SA2, R_ACC, R_STATE, R_TAU, ROW, T_COS, T_SIN, T_VALID, VEL)
+                     N_STATE, P_A, P_BACKLASH, P_BBAR, P_DAMP_FACTOR, P_DAMP_GATE, P_EPS,
+                     P_F_M, P_KBAR, P_LAMBDA, P_LOAD_GAIN, P_ME_M1, P_ME_M2, P_OMEGA_H, P_RUN_ON,
+                     P_SPLIT, P_YSIGN, P_ZETA_M, P_ZETA_M1, P_ZETA_M2, PHI, Q_2ZETA_B,
+                     Q_2ZETA_M1, Q_2ZETA_M2, Q_2ZETA_M_A6, Q_FE, Q_LOAD, Q_SA2, R_ACC, R_STATE,
+                     R_TAU, ROW, T_COS, T_SIN, T_VALID, VEL)
 
 __all__ = ['EVENT_ROW', 'N_STATE', 'ROW', 'Carry', 'Outputs', 'Run', 'integrate', 'rhs']
 
@@ -93,35 +97,45 @@ def frozen(p):
 
     A tuple keeps them in registers: read through an array, every store into a stage array could
     alias ``p`` and make LLVM reload every coefficient in every evaluation.  Layout = the packed
-    vector's (layout.P_*) with the products named layout.Q_*.
+    vector's (layout.P_*) with the products named layout.Q_*.  The readings' products are
+    exact in the default reading (factor 2.0 * zeta_m as ever, load f_m * 1.0 = f_m), so it
+    computes the same bits as before the readings were selectable.
     """
     return (2.0 * p[0], 2.0 * p[1], 2.0 * p[2], 2.0 * p[3], 2.0 * p[4], 2.0 * p[5],
             p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17],
             2.0 * p[P_ZETA_M1], 2.0 * p[P_ZETA_M2], p[P_ME_M1], p[P_ME_M2], p[P_A],
             p[P_YSIGN] * p[P_A + 1], p[P_A + 2], p[P_A + 3], p[P_A + 4], p[P_A + 5],
-            2.0 * p[P_ZETA_M] * p[P_A + 5], p[P_BACKLASH], p[P_EPS],
-            p[P_LAMBDA] * p[P_OMEGA_H] * p[P_OMEGA_H], p[P_OMEGA_H], p[P_F_M], p[P_YSIGN],
-            p[P_SPLIT], p[36], p[37], p[38], p[39], p[40], p[41], p[42], p[43], p[44], p[45],
-            p[46], p[47], p[48], p[49], p[50], p[51], p[52])
+            p[P_DAMP_FACTOR] * p[P_ZETA_M] * p[P_A + 5], p[P_BACKLASH], p[P_EPS],
+            p[P_LAMBDA] * p[P_OMEGA_H] * p[P_OMEGA_H], p[P_OMEGA_H], p[P_F_M] * p[P_LOAD_GAIN],
+            p[P_YSIGN], p[P_SPLIT], p[36], p[37], p[38], p[39], p[40], p[41], p[42], p[43],
+            p[44], p[45], p[46], p[47], p[48], p[49], p[50], p[51], p[52], p[P_DAMP_FACTOR],
+            p[P_LOAD_GAIN], p[P_DAMP_GATE])
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def accelerations(y, q, cos_phi, sin_phi, g=HEALTHY, r=0.0):
+def accelerations(y, q, cos_phi, sin_phi, g=HEALTHY, r=0.0, side=gate.NONE):
     """The seven accelerations of eq. (21) at state y (array or tuple), ``q = frozen(p)``.
 
     The phase enters through its cos/sin only: the trigonometric calls dominated the cost, and
     the RK4 stage phases phi, phi + h w/2 and phi + h w follow from one pair by rotation.
     ``g`` = faults.cycle_terms of the mesh cycle and ``r`` the run-out excitation at this
     stage; a cycle without faults (flag g[7] = 0, the defaults) computes the paper's model with
-    exactly its operations.
+    exactly its operations.  ``side`` (gate.py): NONE, a compile-time constant in the hot
+    loops of ungated readings, has no gate code; STATE gates the mesh damping by the state
+    where ``mesh_damping`` is ``in_contact``; DRIVE, APART, BACK fix one region's law.
     """
     k_t = 1.0 - q[P_EPS] * cos_phi
     f_e = q[Q_FE] * sin_phi
     if g[7] != 0.0:
         k_t, f_e = mesh_terms(k_t, f_e, g, cos_phi, sin_phi)
         f_e = f_e + r
-    fd = k_t * dead_zone(y[D], q[P_BACKLASH])
+    dz = dead_zone(y[D], q[P_BACKLASH])
+    if side > gate.STATE:
+        dz = gate.region_dead_zone(y[D], q[P_BACKLASH], side)
+    fd = k_t * dz
     v_d = y[VEL + D]
+    if side == gate.APART or (side == gate.STATE and q[P_DAMP_GATE] != 0.0 and dz == 0.0):
+        v_d = 0.0           # mesh_damping 'in_contact': no damping inside the backlash
     n1 = q[Q_2ZETA_M1] * v_d + q[P_ME_M1] * fd
     n2 = q[Q_2ZETA_M2] * v_d + q[P_ME_M2] * fd
     b = Q_2ZETA_B
@@ -135,14 +149,14 @@ def accelerations(y, q, cos_phi, sin_phi, g=HEALTHY, r=0.0):
     acc5 = -q[b + 5] * y[12] - q[k + 5] * dead_zone(y[5], q[c + 5]) - q[P_A + 2] * n2
     acc6 = (q[P_A + 3] * (acc0 - acc3) - q[P_A + 4] * (acc1 - acc4)
             - q[P_A + 5] * (acc2 - acc5) - q[Q_2ZETA_M_A6] * v_d - q[P_A + 5] * fd
-            + q[P_F_M] + f_e)
+            + q[Q_LOAD] + f_e)
     return acc0, acc1, acc2, acc3, acc4, acc5, acc6
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def derivative(y, q, cos_phi, sin_phi, g=HEALTHY, r=0.0):
+def derivative(y, q, cos_phi, sin_phi, g=HEALTHY, r=0.0, side=gate.NONE):
     """F(y) over the 14 dynamic entries as a tuple: velocities, then accelerations."""
-    a = accelerations(y, q, cos_phi, sin_phi, g, r)
+    a = accelerations(y, q, cos_phi, sin_phi, g, r, side)
     return (y[7], y[8], y[9], y[10], y[11], y[12], y[13],
             a[0], a[1], a[2], a[3], a[4], a[5], a[6])
 
@@ -193,18 +207,19 @@ def max_abs(o):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def rk4_core(y, k1, h, q, cm, sm, c1, s1, g=HEALTHY, rm=0.0, r1=0.0):
+def rk4_core(y, k1, h, q, cm, sm, c1, s1, g=HEALTHY, rm=0.0, r1=0.0, side=gate.NONE):
     """One classical RK4 step of the 14 dynamic entries from (y, k1 = F(y)); the one RK4 code.
 
     Stage phases are given by their cos/sin (cm, sm at the half step, c1, s1 at the end), so the
     phase itself is not a stage variable.  y and k1 are arrays or tuples; returns the new
     entries as a tuple.  ``g`` holds the mesh cycle's faults (faults.cycle_terms) for the
-    whole step, rm and r1 the run-out excitation at the half step and the end.
+    whole step, rm and r1 the run-out excitation at the half step and the end; ``side`` a
+    region of the gated mesh damping (accelerations).
     """
     hh = 0.5 * h
-    k2 = derivative(_axpy(y, hh, k1), q, cm, sm, g, rm)
-    k3 = derivative(_axpy(y, hh, k2), q, cm, sm, g, rm)
-    k4 = derivative(_axpy(y, h, k3), q, c1, s1, g, r1)
+    k2 = derivative(_axpy(y, hh, k1), q, cm, sm, g, rm, side)
+    k3 = derivative(_axpy(y, hh, k2), q, cm, sm, g, rm, side)
+    k4 = derivative(_axpy(y, h, k3), q, c1, s1, g, r1, side)
     return _combine(y, h / 6.0, k1, k2, k3, k4)
 
 
@@ -228,9 +243,9 @@ def put(dst, src):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def rhs_trig(y, q, cos_phi, sin_phi, dy, g=HEALTHY, r=0.0):
+def rhs_trig(y, q, cos_phi, sin_phi, dy, g=HEALTHY, r=0.0, side=gate.NONE):
     """dy = F(y) given cos/sin of the phase and ``q = frozen(p)`` (faults: see derivative)."""
-    put(dy, derivative(y, q, cos_phi, sin_phi, g, r))
+    put(dy, derivative(y, q, cos_phi, sin_phi, g, r, side))
     dy[PHI] = q[P_OMEGA_H]
     dy[MESH] = 0.0
 
@@ -238,16 +253,22 @@ def rhs_trig(y, q, cos_phi, sin_phi, dy, g=HEALTHY, r=0.0):
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def rhs(y, p, dy):
     """dy = F(y) for the full state (faults of y's mesh cycle); p = derived.pack's vector."""
-    rhs_trig(y, frozen(p), math.cos(y[PHI]), math.sin(y[PHI]), dy, cycle_terms(y[MESH], p),
-             runout_force(y[MESH], y[PHI], p))
+    rhs_side(y, p, frozen(p), dy, gate.STATE)
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def _rk4(y, k1, h, q, cm, sm, c1, s1, g, rm, r1, out):
+def rhs_side(y, p, q, dy, side):
+    """:func:`rhs` with the coefficients given (q = frozen(p)) and a region's law (gate.py)."""
+    rhs_trig(y, q, math.cos(y[PHI]), math.sin(y[PHI]), dy, cycle_terms(y[MESH], p),
+             runout_force(y[MESH], y[PHI], p), side)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
+def _rk4(y, k1, h, q, cm, sm, c1, s1, g, rm, r1, out, side=gate.NONE):
     """rk4_core on arrays: out = the step's end state (phase advanced by h omega_h).
 
     Returns max |out| so the caller can test divergence (NaN compares false)."""
-    o = rk4_core(y, k1, h, q, cm, sm, c1, s1, g, rm, r1)
+    o = rk4_core(y, k1, h, q, cm, sm, c1, s1, g, rm, r1, side)
     put(out, o)
     out[PHI] = y[PHI] + h * q[P_OMEGA_H]
     out[MESH] = y[MESH]
@@ -380,8 +401,10 @@ def _events_in_step(ev, n_ev, tau, h, y0, d0, y1, d1, p):
 
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _first_crossing(y0, d0, y1, d1, h, p):
-    """Earliest fraction of the step (> MIN_FRACTION) where a clearance level is crossed, or 2."""
+    """(fraction, channel): the earliest fraction of the step (> MIN_FRACTION) where a clearance
+    level is crossed and its channel (0 the mesh), or (2, -1)."""
     best = 2.0
+    best_ch = -1
     for ch in range(N_CHANNELS):
         c, b = channel(ch, p)
         for side in range(2):
@@ -390,7 +413,8 @@ def _first_crossing(y0, d0, y1, d1, h, p):
                 th = _root(c, level, y0, d0, y1, d1, h)
                 if MIN_FRACTION < th < best:
                     best = th
-    return best
+                    best_ch = ch
+    return best, best_ch
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
@@ -430,41 +454,54 @@ def _outputs(ta, tb, ya, da, yb, db, p, run, out, pos, tmp, dtmp):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def _rk4_free(ya, da, hs, p, q, w, k_out):
+def _rk4_free(ya, da, hs, p, q, w, k_out, side):
     """RK4 over a sub-step of any length from ya: stage phases from libm (not rotation)."""
     phi = ya[PHI]
     m = ya[MESH]
     return _rk4(ya, da, hs, q, math.cos(phi + 0.5 * hs * w), math.sin(phi + 0.5 * hs * w),
                 math.cos(phi + hs * w), math.sin(phi + hs * w), cycle_terms(m, p),
-                runout_force(m, phi + 0.5 * hs * w, p), runout_force(m, phi + hs * w, p), k_out)
+                runout_force(m, phi + 0.5 * hs * w, p), runout_force(m, phi + hs * w, p), k_out,
+                side)
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
-def split_step(tau, tau1, th, y, k1, y1, d1, p, q, run, out, pos, scratch):
+def split_step(tau, tau1, th, ch, y, k1, y1, d1, p, q, run, out, pos, scratch):
     """The kink-splitting branch: sub-steps to each crossing, then on to the grid point tau1.
 
-    The step from (tau, y, k1) crosses a clearance level at fraction th; its sub-steps end on
-    the same grid point tau1 as the plain step would, re-checking the rest for a further
-    crossing (at most MAX_SPLITS).  On return y1, d1 hold the end state and F of it.
-    Returns (status, pos).
+    The step from (tau, y, k1) crosses a clearance level (channel ch) at fraction th; its
+    sub-steps end on the same grid point tau1 as the plain step would, re-checking the rest
+    for a further crossing (at most MAX_SPLITS).  On return y1, d1 hold the end state and F of
+    it.  With the mesh damping gated (mesh_damping in_contact) the crossings are located on a
+    step with the law of the region it starts in, each sub-step keeps one region's law, and F
+    at a mesh crossing is taken again with the law of the region entered (gate.py): every
+    sub-step then integrates a smooth right-hand side.  Returns (status, pos).
     """
     ya, da, tmp, dtmp = scratch
     w = p[P_OMEGA_H]
     for i in range(N_STATE):
         ya[i] = y[i]
         da[i] = k1[i]
+    gated = q[P_DAMP_GATE] != 0.0
+    side = gate.side_of(y, q) if gated else gate.STATE      # (STATE: no gate, ungated)
     ta = tau
     big = 0.0
     stepped = False         # y1, d1 already hold the step over the rest (the trial step)
+    if gated:
+        # The plain step mixed both laws in its stages, so its crossing is only roughly where
+        # the motion crosses: the step again with the law of the region it starts in.
+        big = _rk4_free(ya, da, tau1 - ta, p, q, w, y1, side)
+        rhs_side(y1, p, q, d1, side)
+        th, ch = _first_crossing(ya, da, y1, d1, tau1 - ta, p)
+        stepped = th >= 1.0
     for sub in range(MAX_SPLITS + 1):
         rem = tau1 - ta
         hs = th * rem if th < 1.0 else rem
         if not stepped:
-            big = _rk4_free(ya, da, hs, p, q, w, y1)
+            big = _rk4_free(ya, da, hs, p, q, w, y1, side)
         if not big <= run.limit:
             return DIVERGED, pos
         if not stepped:
-            rhs(y1, p, d1)
+            rhs_side(y1, p, q, d1, side)
         tb = tau1 if th >= 1.0 else ta + hs
         pos = _outputs(ta, tb, ya, da, y1, d1, p, run, out, pos, tmp, dtmp)
         for i in range(N_STATE):
@@ -473,12 +510,15 @@ def split_step(tau, tau1, th, y, k1, y1, d1, p, q, run, out, pos, scratch):
         ta = tb
         if th >= 1.0:
             break
+        if gated and ch == 0:           # the teeth met or parted: the region entered
+            side = gate.entered(ya, q)
+            rhs_side(ya, p, q, da, side)
         # Trial step over the rest to look for a further crossing; without one, it is the
         # last sub-step itself (the same operations on the same values).
         rem = tau1 - ta
-        big = _rk4_free(ya, da, rem, p, q, w, y1)
-        rhs(y1, p, d1)
-        th = _first_crossing(ya, da, y1, d1, rem, p) if sub < MAX_SPLITS - 1 else 2.0
+        big = _rk4_free(ya, da, rem, p, q, w, y1, side)
+        rhs_side(y1, p, q, d1, side)
+        th, ch = _first_crossing(ya, da, y1, d1, rem, p) if sub < MAX_SPLITS - 1 else (2.0, -1)
         stepped = th >= 1.0
     for i in range(N_STATE):
         y1[i] = ya[i]
@@ -510,14 +550,15 @@ def finish_step(tau, h, crossed, y, k1, y1, d1, c1, s1, p, q, run, out, pos, scr
     """
     tau1 = tau + h
     split = p[P_SPLIT] != 0.0
-    th = _first_crossing(y, k1, y1, d1, h, p) if (split and crossed) else 2.0
+    th, ch = _first_crossing(y, k1, y1, d1, h, p) if (split and crossed) else (2.0, -1)
     if th >= 1.0:
         if (crossed or y1[PHI] >= TWO_PI
                 or (run.sample_dtau > 0.0
                     and run.sample_tau0 + pos[0] * run.sample_dtau <= tau1)):
             pos = _outputs(tau, tau1, y, k1, y1, d1, p, run, out, pos, scratch[2], scratch[3])
     else:
-        status, pos = split_step(tau, tau1, th, y, k1, y1, d1, p, q, run, out, pos, scratch)
+        status, pos = split_step(tau, tau1, th, ch, y, k1, y1, d1, p, q, run, out, pos,
+                                 scratch)
         if status == DIVERGED:
             return DIVERGED, c1, s1, pos
     if y1[PHI] >= TWO_PI:
@@ -580,8 +621,10 @@ def integrate(carry, p, run, out):
     cap_s, cap_p, cap_e = room(run, out)
     g = cycle_terms(y[MESH], p)
     run_on = p[P_RUN_ON] != 0.0
+    gated = p[P_DAMP_GATE] != 0.0
     if trig[T_VALID] == 0.0:
-        rhs_trig(y, q, trig[T_COS], trig[T_SIN], dy, g, runout_force(y[MESH], y[PHI], p))
+        rhs_trig(y, q, trig[T_COS], trig[T_SIN], dy, g, runout_force(y[MESH], y[PHI], p),
+                 gate.STATE)
     for i in range(N_STATE):
         k1[i] = dy[i]
     c0 = trig[T_COS]
@@ -599,11 +642,18 @@ def integrate(carry, p, run, out):
         s1 = sm * c_half + cm * s_half
         rm = runout_force(y[MESH], y[PHI] + 0.5 * h * w, p) if run_on else 0.0
         r1 = runout_force(y[MESH], y[PHI] + h * w, p) if run_on else 0.0
-        big = _rk4(y, k1, h, q, cm, sm, c1, s1, g, rm, r1, y1)
+        # The gate's code only in the gated reading's copy of the step (gate.py).
+        if gated:
+            big = _rk4(y, k1, h, q, cm, sm, c1, s1, g, rm, r1, y1, gate.STATE)
+        else:
+            big = _rk4(y, k1, h, q, cm, sm, c1, s1, g, rm, r1, y1)
         if not big <= run.limit:      # also catches NaN
             status = DIVERGED
             break
-        rhs_trig(y1, q, c1, s1, d1, g, r1)
+        if gated:
+            rhs_trig(y1, q, c1, s1, d1, g, r1, gate.STATE)
+        else:
+            rhs_trig(y1, q, c1, s1, d1, g, r1)
         crossed, busy = needs_finish(y, y1, q, run, pos[0], tau + h)
         if busy:
             status, c1, s1, pos = finish_step(tau, h, crossed, y, k1, y1, d1, c1, s1, p, q,

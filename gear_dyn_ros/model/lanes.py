@@ -4,12 +4,10 @@ Sweeps, bifurcation diagrams, Lyapunov estimates and atlases integrate many traj
 differ in their parameters (and so in omega_h and the step h) but all take the same number of
 steps per mesh period.  Here they advance together: the state is stored as ``(16, L)`` arrays
 (structure of arrays, lane innermost), so the plain RK4 update of all lanes is one loop over
-``j`` that the compiler vectorises (SIMD across lanes).  Inside, lanes go in blocks of LW = 8
-that keep every per-lane quantity (state, F, trigonometry, coefficients, work rows) in one
-flat array at compile-time offsets ``row * LW + j``: the compiler then knows that no store of
-the SIMD loop overlaps another row, and vectorises without run-time alias checks (with
-separate 2-D arrays it did not vectorise at all).  Blocks are independent, so they also run in
-parallel (:data:`advance_parallel`).  Everything else a step may need (kink
+lanes that the compiler vectorises (SIMD across lanes).  Inside, lanes go in blocks of LW = 8
+that keep every per-lane quantity in one flat array (the block's slots and its SIMD pass are
+lane_step.py).  Blocks are independent, so they also run in parallel
+(:data:`advance_parallel`).  Everything else a step may need (kink
 splitting, the section point, events, the phase wrap, the divergence stop) is rare, and a lane
 that needs it is finished by the scalar kernel's own :func:`kernel.finish_step` on a copy of
 its column.
@@ -32,10 +30,12 @@ import math
 import numba as nb
 import numpy as np
 
-from . import kernel
-from .codegen import simd_frame
-from .kernel import FASTMATH, OK, DIVERGED, TWO_PI
-from .layout import (D, E_KIND, EVENT_ROW, MESH, N_PARAMS, N_STATE, P_BACKLASH, P_EPS,
+from . import gate, kernel
+from .kernel import FASTMATH, OK, DIVERGED
+from .lane_step import (_q_of, LW, N_SLOTS, O_CH, O_COS, O_H, O_K, O_Q,  # noqa: F401
+                        O_SH, O_SIN, O_STATUS, O_TAU, O_Y, V_COS, V_K, V_SIN, V_TAU, V_Y,
+                        vector_step, vector_step_general, W_BIG, W_BUSY, W_CROSSED)
+from .layout import (D, E_KIND, EVENT_ROW, N_PARAMS, N_STATE, P_BACKLASH, P_DAMP_GATE, P_EPS,
                      P_OMEGA_H, P_ZETA_M, PHI, ROW, T_COS, T_SIN, T_VALID, VEL)
 
 __all__ = ['LaneCarry', 'LaneOutputs', 'LaneRun', 'advance', 'advance_parallel', 'new_carry',
@@ -59,133 +59,10 @@ S_ACC2 = 2          # sum over steps of the six bearing accelerations squared (d
 S_STEPS = 3         # steps accumulated
 N_STATS = 4
 
-# Rows ("slots") of a block: every per-lane quantity at slot * LW + lane.
-LW = 8
-O_Y = 0                         # state (16): updated in place by the step
-O_K = O_Y + N_STATE             # F(state) (16)
-O_COS = O_K + N_STATE
-O_SIN = O_COS + 1
-O_TAU = O_COS + 2
-O_STATUS = O_COS + 3
-O_H = O_COS + 4
-O_CH = O_COS + 5                # cos / sin of half a step's phase advance
-O_SH = O_COS + 6
-O_Q = O_COS + 7                 # frozen coefficients (N_PARAMS)
-O_V = O_Q + N_PARAMS            # the step's start: state (16), F (16), cos, sin, tau; flags
-V_Y = O_V
-V_K = O_V + N_STATE
-V_COS = V_K + N_STATE
-V_SIN = V_COS + 1
-V_TAU = V_COS + 2
-W_BIG = V_COS + 3
-W_CROSSED = V_COS + 4
-W_BUSY = V_COS + 5
-N_SLOTS = V_COS + 6
 SECTION_ROOM = kernel.MAX_SPLITS + 2        # section rows one step can produce, with margin
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def _q_of(b, j):
-    """Lane j's frozen coefficient tuple (kernel.frozen) from block b."""
-    r = O_Q
-    return (b[(r + 0) * LW + j], b[(r + 1) * LW + j], b[(r + 2) * LW + j],
-            b[(r + 3) * LW + j], b[(r + 4) * LW + j], b[(r + 5) * LW + j],
-            b[(r + 6) * LW + j], b[(r + 7) * LW + j], b[(r + 8) * LW + j],
-            b[(r + 9) * LW + j], b[(r + 10) * LW + j], b[(r + 11) * LW + j],
-            b[(r + 12) * LW + j], b[(r + 13) * LW + j], b[(r + 14) * LW + j],
-            b[(r + 15) * LW + j], b[(r + 16) * LW + j], b[(r + 17) * LW + j],
-            b[(r + 18) * LW + j], b[(r + 19) * LW + j], b[(r + 20) * LW + j],
-            b[(r + 21) * LW + j], b[(r + 22) * LW + j], b[(r + 23) * LW + j],
-            b[(r + 24) * LW + j], b[(r + 25) * LW + j], b[(r + 26) * LW + j],
-            b[(r + 27) * LW + j], b[(r + 28) * LW + j], b[(r + 29) * LW + j],
-            b[(r + 30) * LW + j], b[(r + 31) * LW + j], b[(r + 32) * LW + j],
-            b[(r + 33) * LW + j], b[(r + 34) * LW + j], b[(r + 35) * LW + j])
-
-
-@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def _col(b, r, j):
-    """Slots r .. r+13 of lane j as a tuple."""
-    return (b[r * LW + j], b[(r + 1) * LW + j], b[(r + 2) * LW + j], b[(r + 3) * LW + j],
-            b[(r + 4) * LW + j], b[(r + 5) * LW + j], b[(r + 6) * LW + j],
-            b[(r + 7) * LW + j], b[(r + 8) * LW + j], b[(r + 9) * LW + j],
-            b[(r + 10) * LW + j], b[(r + 11) * LW + j], b[(r + 12) * LW + j],
-            b[(r + 13) * LW + j])
-
-
-@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
-def _put_col(b, r, j, t):
-    """Slots r .. r+13 of lane j = the 14-tuple t."""
-    b[r * LW + j] = t[0]
-    b[(r + 1) * LW + j] = t[1]
-    b[(r + 2) * LW + j] = t[2]
-    b[(r + 3) * LW + j] = t[3]
-    b[(r + 4) * LW + j] = t[4]
-    b[(r + 5) * LW + j] = t[5]
-    b[(r + 6) * LW + j] = t[6]
-    b[(r + 7) * LW + j] = t[7]
-    b[(r + 8) * LW + j] = t[8]
-    b[(r + 9) * LW + j] = t[9]
-    b[(r + 10) * LW + j] = t[10]
-    b[(r + 11) * LW + j] = t[11]
-    b[(r + 12) * LW + j] = t[12]
-    b[(r + 13) * LW + j] = t[13]
-
-
-@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
-def _vector_step(b, limit):
-    """The plain RK4 step of the block's lanes (the SIMD loop), in place: end state, F, flags.
-
-    Same operations as kernel.integrate's step (rotation of the phase's cos/sin, rk4_core,
-    F at the end); a lane is flagged busy when the scalar kernel would do more than that.
-    The step's start goes to the V_* slots (what a busy lane's finish, or a frozen lane,
-    needs), its end to the O_* slots, so no second pass copies the end over the start.
-    Returns whether any lane is busy (most block-steps have none).
-    """
-    simd_frame()            # aligned spills, the host's widest vectors (codegen.py)
-    any_busy = False
-    for j in range(LW):
-        c0 = b[O_COS * LW + j]
-        s0 = b[O_SIN * LW + j]
-        c_half = b[O_CH * LW + j]
-        s_half = b[O_SH * LW + j]
-        h = b[O_H * LW + j]
-        cm = c0 * c_half - s0 * s_half
-        sm = s0 * c_half + c0 * s_half
-        c1 = cm * c_half - sm * s_half
-        s1 = sm * c_half + cm * s_half
-        q = _q_of(b, j)
-        y = _col(b, O_Y, j)
-        k = _col(b, O_K, j)
-        phi = b[(O_Y + PHI) * LW + j]
-        tau = b[O_TAU * LW + j]
-        o = kernel.rk4_core(y, k, h, q, cm, sm, c1, s1)
-        big = kernel.max_abs(o)
-        phi1 = phi + h * q[P_OMEGA_H]
-        _put_col(b, V_Y, j, y)
-        b[(V_Y + PHI) * LW + j] = phi
-        b[(V_Y + MESH) * LW + j] = b[(O_Y + MESH) * LW + j]
-        _put_col(b, V_K, j, k)
-        b[(V_K + PHI) * LW + j] = b[(O_K + PHI) * LW + j]
-        b[(V_K + MESH) * LW + j] = b[(O_K + MESH) * LW + j]
-        b[V_COS * LW + j] = c0
-        b[V_SIN * LW + j] = s0
-        b[V_TAU * LW + j] = tau
-        _put_col(b, O_Y, j, o)
-        b[(O_Y + PHI) * LW + j] = phi1
-        _put_col(b, O_K, j, kernel.derivative(o, q, c1, s1))
-        b[(O_K + PHI) * LW + j] = q[P_OMEGA_H]
-        b[(O_K + MESH) * LW + j] = 0.0
-        b[O_COS * LW + j] = c1
-        b[O_SIN * LW + j] = s1
-        b[O_TAU * LW + j] = tau + h
-        b[W_BIG * LW + j] = big
-        crossed = kernel.any_crossing(y, o, q)
-        b[W_CROSSED * LW + j] = 1.0 if crossed else 0.0
-        busy = ((not big <= limit) | crossed | (phi1 >= TWO_PI)
-                | (b[O_STATUS * LW + j] != OK))
-        b[W_BUSY * LW + j] = 1.0 if busy else 0.0
-        any_busy |= busy
-    return any_busy
+_vector_step = vector_step     # the SIMD pass of the default readings (lane_step.py)
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
@@ -268,8 +145,11 @@ def _accumulate(b, P, g0, n_real, stats):
             continue
         g = g0 + j
         k_t = 1.0 - b[(O_Q + P_EPS) * LW + j] * b[O_COS * LW + j]
-        f = (k_t * kernel.dead_zone(b[(O_Y + D) * LW + j], b[(O_Q + P_BACKLASH) * LW + j])
-             + 2.0 * P[g, P_ZETA_M] * b[(O_Y + VEL + D) * LW + j])
+        dz = kernel.dead_zone(b[(O_Y + D) * LW + j], b[(O_Q + P_BACKLASH) * LW + j])
+        damping = 2.0 * P[g, P_ZETA_M] * b[(O_Y + VEL + D) * LW + j]
+        if P[g, P_DAMP_GATE] != 0.0 and dz == 0.0:
+            damping = 0.0       # mesh_damping 'in_contact': F_n = 0 inside the backlash
+        f = k_t * dz + damping
         stats[g, S_FORCE_MAX] = max(stats[g, S_FORCE_MAX], f)
         stats[g, S_FORCE_MIN] = min(stats[g, S_FORCE_MIN], f)
         a2 = 0.0
@@ -301,7 +181,8 @@ def _load_block(carry, P, run, g0, b):
             y[i] = carry.y[i, g]
             dy[i] = carry.dy[i, g]
         if carry.trig[T_VALID, g] == 0.0:
-            kernel.rhs_trig(y, q, carry.trig[T_COS, g], carry.trig[T_SIN, g], dy)
+            kernel.rhs_trig(y, q, carry.trig[T_COS, g], carry.trig[T_SIN, g], dy,
+                            side=gate.STATE)
         for i in range(N_STATE):
             b[(O_Y + i) * LW + j] = y[i]
             b[(O_K + i) * LW + j] = dy[i]
@@ -345,8 +226,9 @@ def advance_block(carry, P, run, out, blk):
     lane = _lane_scratch()
     for j in range(n_real):
         out.steps[g0 + j] = run.n_steps if carry.status[g0 + j] == OK else 0
+    general = _any_gated(P, g0, n_real)
     for step in range(run.n_steps):
-        if _vector_step(b, run.limit):
+        if vector_step_general(b, run.limit) if general else vector_step(b, run.limit):
             for j in range(n_real):
                 if b[W_BUSY * LW + j] != 0.0:
                     _finish_lane(b, j, g0 + j, step, P[g0 + j], run, out, lane)
@@ -356,6 +238,15 @@ def advance_block(carry, P, run, out, blk):
         if run.want_stats:
             _accumulate(b, P, g0, n_real, out.stats)
     _store_block(b, g0, n_real, carry)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
+def _any_gated(P, g0, n_real):
+    """Whether a lane of the block has the mesh damping gated (mesh_damping in_contact)."""
+    for j in range(n_real):
+        if P[g0 + j, P_DAMP_GATE] != 0.0:
+            return True
+    return False
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)

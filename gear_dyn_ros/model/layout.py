@@ -44,17 +44,24 @@ P_PIT_INV = 46          # 46, 47: 1 / (1 + c0)
 P_RUN_F = 48            # 48, 49: (omega_h / z)^2 * run-out / b_c (run-out force coefficient)
 P_RUN_PHASE = 50        # 50, 51: run-out phase [rad]
 P_RUN_ON = 52           # 1: some run-out amplitude is non-zero
-N_PARAMS = 53
+# Readings of the printed equations (params.py: mesh_damping_factor, load_term, mesh_damping),
+# values read by the kernel, so that every reading runs the same compiled code.
+P_DAMP_FACTOR = 53      # 2 or 4: the mesh row's damping is factor * zeta_m * a6
+P_LOAD_GAIN = 54        # 1 (load_term f_m) or a6 (a6_f_m): the mesh row's load is gain * f_m
+P_DAMP_GATE = 55        # 1: mesh damping only in contact (|D| > b, mesh_damping in_contact)
+N_PARAMS = 56
 
 # The kernel's frozen coefficient tuple (kernel.frozen) keeps the packed layout, with products
 # formed once: Q_2ZETA_B + i = 2 zeta_i, Q_2ZETA_M1/2 = 2 zeta_mj, Q_SA2 = s a2,
-# Q_2ZETA_M_A6 = 2 zeta_m a6, Q_FE = lambda omega_h^2.  Other positions equal P_*.
+# Q_2ZETA_M_A6 = factor zeta_m a6 (factor 2 by default), Q_FE = lambda omega_h^2,
+# Q_LOAD = gain f_m (gain 1 by default).  Other positions equal P_*.
 Q_2ZETA_B = P_ZETA_B
 Q_2ZETA_M1 = P_ZETA_M1
 Q_2ZETA_M2 = P_ZETA_M2
 Q_SA2 = P_A + 1
 Q_2ZETA_M_A6 = P_ZETA_M
 Q_FE = P_LAMBDA
+Q_LOAD = P_F_M
 
 # -- clearance channels (events): 0 mesh (coordinate D), 1..6 bearings X1..Z2 ------------------
 N_CHANNELS = 7

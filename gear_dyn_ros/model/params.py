@@ -21,6 +21,9 @@ from .spec import param
 
 BEARING_AXES = ('x1', 'y1', 'z1', 'x2', 'y2', 'z2')
 FORCE_SIGNS = ('consistent', 'printed')
+MESH_DAMPING_FACTORS = (2, 4)
+LOAD_TERMS = ('f_m', 'a6_f_m')
+MESH_DAMPINGS = ('always', 'in_contact')
 _AXES = 'x1, y1, z1, x2, y2, z2'
 
 
@@ -120,6 +123,21 @@ class GearParams:
     steps_per_period: int = param(256, '1', 'RK4 steps per mesh period', lo=8, hi=100000)
     force_sign: str = param('consistent', '', "'consistent' (energy-consistent y sign) or "
                             "'printed' (eq. 21 as printed)", read_only=True, choices=FORCE_SIGNS)
+    # Readings of the printed equations (docs/model.md); the defaults are the model's own.
+    mesh_damping_factor: int = param(
+        2, '1', "the printed damping entry '2[... 2 zeta_m a6]' of eq. (21)'s mesh row: 2 reads "
+        "it as 2 zeta_m a6 (the outer 2 of the matrix, as eqs. (5), (11), (15) give it), 4 "
+        "literally as 4 zeta_m a6", read_only=True, lo=2, hi=4, choices=MESH_DAMPING_FACTORS)
+    load_term: str = param(
+        'f_m', '', "right-hand side of the mesh row merged from eqs. (11), (15) by eq. (17): "
+        "'f_m' as printed ('f_m + f_v + f_e'), 'a6_f_m' as the merge gives it "
+        "(a6 f_m + f_e: mean F_n = F_m)", read_only=True, choices=LOAD_TERMS)
+    mesh_damping: str = param(
+        'always', '', "the damping c_m delta' of eq. (5) 'F_n = k(t) f(delta) + c_m "
+        "delta'': 'always' as printed (also while the teeth are apart), 'in_contact' only "
+        "while the teeth touch, delta outside [-b, b] (F_n = 0 inside the backlash)",
+        read_only=True,
+        choices=MESH_DAMPINGS)
     split_at_clearances: bool = param(True, '', 'split RK4 steps where a clearance is crossed '
                                       '(keeps 4th order); false = plain fixed-step RK4 as in '
                                       'the paper')

@@ -44,7 +44,7 @@ class Samples:
     delta: np.ndarray           # mesh displacement [m]
     delta_dot: np.ndarray       # [m/s]
     delta_ddot: np.ndarray      # [m/s^2]
-    mesh_force: np.ndarray      # F_n = k(t) f(delta) + c_m delta_dot [N]
+    mesh_force: np.ndarray      # F_n = k(t) f(delta) + c_m delta_dot [N] (mesh_damping)
     gear_force: np.ndarray      # (n, 3) [N]
     disp: np.ndarray            # (n, 6) bearing displacements [m]
     vel: np.ndarray             # (n, 6) [m/s]
@@ -94,8 +94,11 @@ class Samples:
         k_t = 1.0 - params.epsilon * np.cos(phi)
         if raw.shape[0]:
             k_t = k_t * stiffness_factor(raw[:, R_MESH], phi, pack(params, d))
-        f_n = (d.k_m * b_c * k_t * _dead_zone(q[:, D], d.backlash_bar)
-               + d.c_m * b_c * w * v[:, D])
+        dz = _dead_zone(q[:, D], d.backlash_bar)
+        damping = d.c_m * b_c * w * v[:, D]
+        if d.contact_damping:             # mesh_damping 'in_contact': none while apart
+            damping = np.where(dz != 0.0, damping, 0.0)
+        f_n = d.k_m * b_c * k_t * dz + damping
         direction = np.array([d.a[0], d.ysign * d.a[1], -d.a[2]])
         return cls(
             raw=raw, t=raw[:, R_TAU] / w,

@@ -32,7 +32,7 @@ class Spec:
     hi_open: bool = False               # upper bound itself excluded
     read_only: bool = False             # fixed once a node runs (structural)
     lengths: Tuple[int, ...] = ()       # allowed array lengths (arrays only)
-    choices: Tuple[str, ...] = ()       # allowed strings
+    choices: Tuple[Any, ...] = ()       # allowed strings (or integers)
     note: str = ''                      # constraint the bounds cannot express (human text)
 
     def bounds_text(self) -> str:
@@ -131,6 +131,8 @@ def check_value(name: str, value: Any, kind: str, s: Spec) -> None:
         if low or high:
             note = f' ({s.note})' if s.note else ''
             raise ValueError(f'{name}: {v} outside {s.bounds_text()}{note}')
+    if kind == 'int' and s.choices and value not in s.choices:
+        raise ValueError(f'{name}: {value!r} not one of {s.choices}')
     if s.lengths and len(values) not in s.lengths:
         raise ValueError(f'{name}: needs {" or ".join(map(str, s.lengths))} values, '
                          f'got {len(values)}')

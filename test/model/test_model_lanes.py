@@ -24,6 +24,17 @@ MIX = [
     dict(omega_h=0.55, zeta=0.02, f_m=0.05),
     dict(omega_h=0.5, f_m=0.0, lambda_e=2.0, half_backlash=5e-6),
     dict(omega_h=1.0, f_m=0.01, lambda_e=1.0, half_backlash=10e-6, steps_per_period=200),
+    # every reading of the printed equations (docs/model.md), alone and together
+    dict(omega_h=1.0, mesh_damping='in_contact'),
+    dict(omega_h=0.7, f_m=0.02, lambda_e=0.6, mesh_damping='in_contact'),
+    dict(omega_h=1.2, half_backlash=1e-5, lambda_e=0.6, mesh_damping='in_contact'),
+    dict(omega_h=0.7, f_m=0.02, lambda_e=0.6, mesh_damping='in_contact',
+         split_at_clearances=False),
+    dict(omega_h=1.6, mesh_damping_factor=4),
+    dict(omega_h=1.1, load_term='a6_f_m'),
+    dict(omega_h=1.3, force_sign='printed'),
+    dict(omega_h=0.9, f_m=0.03, lambda_e=0.8, mesh_damping_factor=4, load_term='a6_f_m',
+         force_sign='printed', mesh_damping='in_contact'),
 ]
 
 
@@ -82,8 +93,12 @@ def test_each_lane_equals_the_scalar_kernel(width):
     assert kinds_seen == set(range(kernel.N_KINDS))
 
 
-def test_statistics_are_the_step_end_mesh_force_and_accelerations():
-    p = GearParams(omega_h=0.9)
+GATED_LIGHT = dict(f_m=0.02, lambda_e=0.6, omega_h=0.7, mesh_damping='in_contact')
+
+
+@pytest.mark.parametrize('reading', [{}, GATED_LIGHT])
+def test_statistics_are_the_step_end_mesh_force_and_accelerations(reading):
+    p = GearParams(**dict(dict(omega_h=0.9), **reading))
     carry = lanes.new_carry(static_equilibrium(p)[None, :])
     n = 512
     out = lanes.new_outputs(1, 8)
