@@ -14,6 +14,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/foxglove', glob('foxglove/*.json')),
         ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.xml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -24,15 +25,20 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'sim = gear_dyn_ros.ros.node.sim_node:main',
-            'replay = gear_dyn_ros.ros.replay:main',
-            'recover = gear_dyn_ros.recording.recover:main',
-            'analyze = gear_dyn_ros.cli.analysis:analyze_main',
-            'bifurcation = gear_dyn_ros.cli.analysis:bifurcation_main',
+            'sim = gear_dyn_ros.cli.sim:main',
+            'replay = gear_dyn_ros.cli.replay:main',
+            'recover = gear_dyn_ros.cli.recover:main',
+            'analyze = gear_dyn_ros.cli.analyze:main',
+            'bifurcation = gear_dyn_ros.cli.bifurcation:main',
             'atlas = gear_dyn_ros.cli.atlas:main',
-            'reproduce = gear_dyn_ros.cli.analysis:reproduce_main',
+            'reproduce = gear_dyn_ros.cli.reproduce:main',
             'describe = gear_dyn_ros.cli.describe:main',
-            'scenario = gear_dyn_ros.scenario.offline:main',
+            'scenario = gear_dyn_ros.cli.scenario:main',
+        ],
+        # The fixtures of gear_dyn_ros.testing in every pytest run where the package is
+        # installed (docs/howto/test-your-stack.md).
+        'pytest11': [
+            'gear_dyn_ros.testing = gear_dyn_ros.testing',
         ],
     },
 )

@@ -21,9 +21,8 @@ import hashlib
 import json
 import math
 import os
-import sys
 import time
-from typing import Any, Dict, List, Optional, Sequence, TextIO
+from typing import Any, Dict, List, Optional, Sequence
 
 import numba as nb
 import numpy as np
@@ -35,7 +34,9 @@ from ...model.params import GearParams, LIVE
 from ...dynamics.classify import (label_points, LYAP_CHAOS,  # noqa: F401 (re-exported)
                                   SETTLING_RATIO)
 from ...dynamics.lyapunov import DEFAULT_D0, estimate_from_logs, lane_exponents
+from .errors import ExploreError
 from .points import Plan, run_points, STATUS_DIVERGED, STATUS_OK  # noqa: F401
+from .progress import Progress
 from .sweep_result import SweepResult
 
 PSEUDO = ('load_coefficient',)    # f = f_m / lambda (paper Section 3.3): sets lambda_e
@@ -99,7 +100,7 @@ def refine_exponents(res: SweepResult, base: GearParams, periods: int = 600,
     the scalar two-trajectory estimator).  Returns the number of points refined.
     """
     if res.state_end is None:
-        raise ValueError('the sweep result holds no final states')
+        raise ExploreError('the sweep result holds no final states')
     if which is None:
         which = np.nonzero((res.period == 0) & (res.status == STATUS_OK))[0]
     which = np.asarray(which, dtype=np.int64)
@@ -118,42 +119,6 @@ def refine_exponents(res: SweepResult, base: GearParams, periods: int = 600,
 
 # -- driver -----------------------------------------------------------------------------------
 
-class Progress:
-    """A one-line progress bar on stderr (one line per 10 % when stderr is not a terminal)."""
-
-    def __init__(self, total: int, label: str, stream: Optional[TextIO] = None,
-                 enabled: bool = True, unit: str = '') -> None:
-        self.total = max(1, total)
-        self.unit = unit            # when given: the rate in <unit>/s is shown too
-        self.label = label
-        self.stream = stream or sys.stderr
-        self.enabled = enabled
-        self.t0 = time.monotonic()
-        self.tty = hasattr(self.stream, 'isatty') and self.stream.isatty()
-        self.last_decile = -1
-
-    def update(self, done: int, start_done: int = 0) -> None:
-        if not self.enabled:
-            return
-        frac = done / self.total
-        el = time.monotonic() - self.t0
-        rate = (done - start_done) / el if el > 0 else 0.0
-        eta = (self.total - done) / rate if rate > 0 else float('nan')
-        bar = '#' * int(30 * frac) + '-' * (30 - int(30 * frac))
-        speed = f'{rate:.1f} {self.unit}/s, ' if self.unit else ''
-        text = (f'{self.label} [{bar}] {done}/{self.total} {100 * frac:5.1f}% '
-                f'{el:6.1f} s elapsed, {speed}ETA {eta:5.1f} s')
-        if self.tty:
-            self.stream.write('\r' + text)
-            if done >= self.total:
-                self.stream.write('\n')
-            self.stream.flush()
-        elif int(10 * frac) > self.last_decile:
-            self.last_decile = int(10 * frac)
-            self.stream.write(text + '\n')
-            self.stream.flush()
-
-
 def point_params(base: GearParams, name: str, value: float) -> GearParams:
     """Parameter set of one sweep point (``load_coefficient`` f sets lambda_e = f_m / f)."""
     if name == 'load_coefficient':
@@ -161,9 +126,9 @@ def point_params(base: GearParams, name: str, value: float) -> GearParams:
     not_scalar = ('steps_per_period', 'force_sign', 'bearing_damping_ratios',
                   'bearing_half_clearance', 'split_at_clearances')
     if name not in LIVE or name in not_scalar:
-        raise ValueError(f'cannot sweep {name!r}: choose a live scalar parameter '
-                         f'(omega_h, zeta, f_m, lambda_e, epsilon, half_backlash, ...) or '
-                         f'load_coefficient')
+        raise ExploreError(f'cannot sweep {name!r}: choose a live scalar parameter '
+                           f'(omega_h, zeta, f_m, lambda_e, epsilon, half_backlash, ...) or '
+                           f'load_coefficient')
     return base.with_changes(**{name: float(value)})
 
 
@@ -219,7 +184,7 @@ def _load_checkpoint(checkpoint: Optional[str], resume: bool, key: str) -> Optio
         return None
     z = np.load(checkpoint, allow_pickle=False)
     if str(z['key']) != key:
-        raise ValueError(f'{checkpoint} belongs to a different sweep configuration')
+        raise ExploreError(f'{checkpoint} belongs to a different sweep configuration')
     return {k: z[k].copy() for k in z.files if k != 'key'}
 
 
@@ -234,13 +199,13 @@ def setup(base: GearParams, name: str, values: Sequence[float], transient_period
           d0: float = DEFAULT_D0, limit: float = 1.0e3) -> Setup:
     """Check the inputs and build the tables, segments and identity of a sweep."""
     if mode not in ('continuation', 'fresh'):
-        raise ValueError("mode must be 'continuation' or 'fresh'")
+        raise ExploreError("mode must be 'continuation' or 'fresh'")
     if direction not in ('up', 'down'):
-        raise ValueError("direction must be 'up' or 'down'")
+        raise ExploreError("direction must be 'up' or 'down'")
     values = np.asarray(values, dtype=np.float64)
     n = values.size
     if n == 0:
-        raise ValueError('no parameter values to sweep')
+        raise ExploreError('no parameter values to sweep')
     tables = _tables([point_params(base, name, float(v)) for v in values])
     order = np.arange(n, dtype=np.int64)
     if direction == 'down':
