@@ -17,9 +17,9 @@ gear_dyn:
     bearing_stiffness: [0.35e+9, 0.35e+9, 0.35e+9, 0.35e+9, 0.35e+9, 0.35e+9]   # k_ij [N/m]
     characteristic_length: 10.0e-6       # b_c [m]
     force_sign: consistent               # 'consistent' or 'printed' (see docs/model.md)
-    mesh_damping_factor: 2               # 2 or 4: the printed '2[... 2 zeta_m a6]' (docs/model.md)
-    load_term: f_m                       # 'f_m' or 'a6_f_m': the mesh row's load (docs/model.md)
-    mesh_damping: always                 # 'always' or 'in_contact' (docs/model.md)
+    mesh_damping_factor: 2               # 2 or 4 (docs/explanation/readings.md)
+    load_term: f_m                       # 'f_m' or 'a6_f_m' (docs/explanation/readings.md)
+    mesh_damping: always                 # 'always' or 'in_contact' (same page)
     # --- clearances (live) -----------------------------------------------------------------
     half_backlash: 40.0e-6               # b [m]
     bearing_half_clearance: [10.0e-6, 10.0e-6, 10.0e-6, 10.0e-6, 10.0e-6, 10.0e-6]  # [m]

@@ -137,7 +137,7 @@ class GearParams:
     steps_per_period: int = param(256, '1', 'RK4 steps per mesh period', lo=8, hi=100000)
     force_sign: str = param('consistent', '', "'consistent' (energy-consistent y sign) or "
                             "'printed' (eq. 21 as printed)", read_only=True, choices=FORCE_SIGNS)
-    # Readings of the printed equations (docs/model.md); the defaults are the model's own.
+    # Readings of the printed equations (docs/explanation/readings.md), the default first.
     mesh_damping_factor: int = param(
         2, '1', "the printed damping entry '2[... 2 zeta_m a6]' of eq. (21)'s mesh row: 2 reads "
         "it as 2 zeta_m a6 (the outer 2 of the matrix, as eqs. (5), (11), (15) give it), 4 "
