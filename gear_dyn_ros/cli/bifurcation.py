@@ -113,7 +113,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     values = args.start + args.step * np.arange(n)
     base = load_params(args)
     ends = [point_params(base, args.param, float(v)) for v in (values[0], values[-1])]
-    lane_table(ends, 'the swept range')     # bad input (a seeded fault): before any work
+    lane_table(ends, 'the swept range')     # bad input (lanes.py lacks a term): before work
     writable_dir(args.out)
     prefix = os.path.join(args.out, args.name or f'{args.param}_sweep')
     ckpt = prefix + '.checkpoint.npz'

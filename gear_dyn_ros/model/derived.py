@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -156,17 +156,30 @@ def has_faults(p: GearParams) -> bool:
                for k in ('fault_severity', 'pitting_amplitude', 'runout'))
 
 
+# Parameters whose non-zero values the lane-batched kernel does not carry (the scalar kernel's
+# terms that lanes.py has not got): lane_table refuses such a set rather than silently running
+# it without them.  The seeded faults (crack, pitting, run-out) are on the lanes.
+LANE_UNSUPPORTED: Tuple[str, ...] = ()
+
+
+def lane_refusal(p: GearParams) -> Optional[str]:
+    """Why the lanes cannot run ``p`` (a parameter of LANE_UNSUPPORTED is set), or None."""
+    names = [n for n in LANE_UNSUPPORTED if getattr(p, n) != 0.0]
+    if names:
+        return (f"{', '.join(names)} not supported on the lane-batched kernel; run it on the "
+                'Simulator (analyze --direct, scenario)')
+    return None
+
+
 def lane_table(plist: List[GearParams], what: str) -> np.ndarray:
     """(L, N_PARAMS) packed vectors for the lane-batched kernel (model/lanes.py).
 
-    The lanes integrate the healthy model only (their vector step has no per-lane mesh-cycle
-    fault terms), so a parameter set with a seeded fault is refused rather than silently run
-    without it."""
-    faulty = [i for i, p in enumerate(plist) if has_faults(p)]
-    if faulty:
-        raise ParameterError(f'{what}: seeded faults (fault severity, pitting amplitude, run-out) '
-                             'are not supported on the lane-batched kernel (point '
-                             f'{faulty[0]}); run faulty gears on the Simulator')
+    The lanes carry the seeded faults and every reading; a set with a term they do not carry
+    (:data:`LANE_UNSUPPORTED`) is refused, naming the first such point."""
+    for i, p in enumerate(plist):
+        why = lane_refusal(p)
+        if why:
+            raise ParameterError(f'{what}: point {i}: {why}')
     return np.ascontiguousarray(np.stack([pack(p) for p in plist]))
 
 

@@ -10,20 +10,23 @@ Two passes run the same RK4 step over the LW lanes of a block:
 * :func:`vector_step`: no gate code (gate.NONE, a compile-time constant), the plain model's
   loop, for blocks whose lanes all have the ungated mesh damping (the default);
 * :func:`vector_step_general`, for a block with a lane whose mesh damping is gated
-  (``mesh_damping: in_contact``): the gate by the state (gate.STATE) where the lane's reading
-  asks for it.
+  (``mesh_damping: in_contact``) or that has a seeded fault: the gate by the state
+  (gate.STATE) where the lane's reading asks for it, and the fault terms of the lane's mesh
+  cycle (slots O_G, faults.cycle_terms, refreshed by lanes.py whenever the cycle changes) and
+  its run-out excitation at the stage phases, exactly as kernel.integrate passes them.
 
-A lane computes the same operations in either pass (the gate test only selects), so its
-numbers do not depend on its neighbours.
+A lane computes the same operations in either pass (the gate test and the faults' flag only
+select), so its numbers do not depend on its neighbours, and a healthy block runs the plain
+pass with no fault code at all.
 """
 
 import numba as nb
 
 from . import gate, kernel
 from .codegen import simd_frame
-from .faults import HEALTHY
+from .faults import runout_force
 from .kernel import FASTMATH, OK, TWO_PI
-from .layout import MESH, N_PARAMS, N_STATE, P_OMEGA_H, PHI
+from .layout import MESH, N_PARAMS, N_STATE, P_OMEGA_H, P_RUN_ON, PHI
 
 # Rows ("slots") of a block: every per-lane quantity at slot * LW + lane.
 LW = 8
@@ -46,7 +49,10 @@ V_TAU = V_COS + 2
 W_BIG = V_COS + 3
 W_CROSSED = V_COS + 4
 W_BUSY = V_COS + 5
-N_SLOTS = V_COS + 6
+O_G = V_COS + 6                 # the mesh cycle's fault terms (faults.cycle_terms, 8 entries)
+O_RM = O_G + 8                  # run-out excitation at the half step and at the step's end
+O_R1 = O_RM + 1
+N_SLOTS = O_R1 + 1
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
@@ -73,6 +79,21 @@ def _q_of(b, j):
 
 if N_PARAMS != 56:          # _q_of spells out every entry of the packed layout
     raise ImportError(f'lane_step._q_of lists 56 coefficients, layout.N_PARAMS is {N_PARAMS}')
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
+def _g_of(b, j):
+    """Lane j's mesh-cycle fault terms (faults.cycle_terms) from block b."""
+    r = O_G
+    return (b[r * LW + j], b[(r + 1) * LW + j], b[(r + 2) * LW + j], b[(r + 3) * LW + j],
+            b[(r + 4) * LW + j], b[(r + 5) * LW + j], b[(r + 6) * LW + j], b[(r + 7) * LW + j])
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
+def put_g(b, j, g):
+    """Slots O_G of lane j = the cycle's fault terms g (faults.cycle_terms)."""
+    for i in range(8):
+        b[(O_G + i) * LW + j] = g[i]
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
@@ -165,10 +186,32 @@ def vector_step(b, limit):
     return any_busy
 
 
+@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
+def _runout_pass(b):
+    """Run-out excitation of every lane at its step's half and end phase (slots O_RM, O_R1):
+    kernel.integrate's operations, in a loop of their own so that the step's loop has no libm
+    call in it (which would keep LLVM from vectorising it)."""
+    for j in range(LW):
+        if b[(O_Q + P_RUN_ON) * LW + j] != 0.0:
+            q = _q_of(b, j)
+            m = b[(O_Y + MESH) * LW + j]
+            phi = b[(O_Y + PHI) * LW + j]
+            h = b[O_H * LW + j]
+            w = q[P_OMEGA_H]
+            b[O_RM * LW + j] = runout_force(m, phi + 0.5 * h * w, q)
+            b[O_R1 * LW + j] = runout_force(m, phi + h * w, q)
+        else:
+            b[O_RM * LW + j] = 0.0
+            b[O_R1 * LW + j] = 0.0
+
+
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def vector_step_general(b, limit):
-    """:func:`vector_step` with the mesh damping gated by the state where a lane asks."""
+    """:func:`vector_step` with the mesh damping gated by the state where a lane asks, and
+    each lane's fault terms (kernel.integrate's operations: run-out at phi + h w / 2 and
+    phi + h w from the unwrapped phase, the cycle's terms for the whole step)."""
     simd_frame()
+    _runout_pass(b)
     any_busy = False
     for j in range(LW):
         c0 = b[O_COS * LW + j]
@@ -185,7 +228,9 @@ def vector_step_general(b, limit):
         k = _col(b, O_K, j)
         phi = b[(O_Y + PHI) * LW + j]
         tau = b[O_TAU * LW + j]
-        o = kernel.rk4_core(y, k, h, q, cm, sm, c1, s1, HEALTHY, 0.0, 0.0, gate.STATE)
+        g = _g_of(b, j)
+        r1 = b[O_R1 * LW + j]
+        o = kernel.rk4_core(y, k, h, q, cm, sm, c1, s1, g, b[O_RM * LW + j], r1, gate.STATE)
         big = kernel.max_abs(o)
         phi1 = phi + h * q[P_OMEGA_H]
         _put_col(b, V_Y, j, y)
@@ -199,7 +244,7 @@ def vector_step_general(b, limit):
         b[V_TAU * LW + j] = tau
         _put_col(b, O_Y, j, o)
         b[(O_Y + PHI) * LW + j] = phi1
-        _put_col(b, O_K, j, kernel.derivative(o, q, c1, s1, HEALTHY, 0.0, gate.STATE))
+        _put_col(b, O_K, j, kernel.derivative(o, q, c1, s1, g, r1, gate.STATE))
         b[(O_K + PHI) * LW + j] = q[P_OMEGA_H]
         b[(O_K + MESH) * LW + j] = 0.0
         b[O_COS * LW + j] = c1

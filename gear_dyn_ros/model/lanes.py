@@ -32,11 +32,13 @@ import numpy as np
 
 from . import gate, kernel
 from .kernel import FASTMATH, OK, DIVERGED
-from .lane_step import (_q_of, LW, N_SLOTS, O_CH, O_COS, O_H, O_K, O_Q,  # noqa: F401
-                        O_SH, O_SIN, O_STATUS, O_TAU, O_Y, V_COS, V_K, V_SIN, V_TAU, V_Y,
-                        vector_step, vector_step_general, W_BIG, W_BUSY, W_CROSSED)
-from .layout import (D, E_KIND, EVENT_ROW, N_PARAMS, N_STATE, P_BACKLASH, P_DAMP_GATE, P_EPS,
-                     P_OMEGA_H, P_ZETA_M, PHI, ROW, T_COS, T_SIN, T_VALID, VEL)
+from .faults import cycle_terms, runout_force, window
+from .lane_step import (_q_of, LW, N_SLOTS, O_CH, O_COS, O_G, O_H, O_K, O_Q,  # noqa: F401
+                        O_SH, O_SIN, O_STATUS, O_TAU, O_Y, put_g, V_COS, V_K, V_SIN, V_TAU,
+                        V_Y, vector_step, vector_step_general, W_BIG, W_BUSY, W_CROSSED)
+from .layout import (D, E_KIND, EVENT_ROW, MESH, N_PARAMS, N_STATE, P_BACKLASH, P_CRACK_S,
+                     P_DAMP_GATE, P_EPS, P_OMEGA_H, P_PIT_F, P_RUN_ON, P_ZETA_M, PHI, ROW,
+                     T_COS, T_SIN, T_VALID, VEL)
 
 __all__ = ['LaneCarry', 'LaneOutputs', 'LaneRun', 'advance', 'advance_parallel', 'new_carry',
            'new_outputs',
@@ -114,6 +116,8 @@ def _finish_lane(b, j, g, step, p, run, out, lane):
         b[(O_K + i) * LW + j] = d1[i]
     b[O_COS * LW + j] = c1
     b[O_SIN * LW + j] = s1
+    if y1[MESH] != y[MESH]:         # a new mesh cycle: its fault terms (as kernel.integrate)
+        put_g(b, j, cycle_terms(y1[MESH], p))
     _store_outputs(g, pos, sec, ev, out)
 
 
@@ -144,7 +148,11 @@ def _accumulate(b, P, g0, n_real, stats):
         if b[O_STATUS * LW + j] != OK:
             continue
         g = g0 + j
-        k_t = 1.0 - b[(O_Q + P_EPS) * LW + j] * b[O_COS * LW + j]
+        c = b[O_COS * LW + j]
+        k_t = 1.0 - b[(O_Q + P_EPS) * LW + j] * c
+        s_cyc = b[O_G * LW + j]
+        if s_cyc != 0.0:            # a cracked tooth in mesh: its stiffness (faults.py)
+            k_t = k_t * (1.0 - s_cyc * window(c))
         dz = kernel.dead_zone(b[(O_Y + D) * LW + j], b[(O_Q + P_BACKLASH) * LW + j])
         damping = 2.0 * P[g, P_ZETA_M] * b[(O_Y + VEL + D) * LW + j]
         if P[g, P_DAMP_GATE] != 0.0 and dz == 0.0:
@@ -180,9 +188,11 @@ def _load_block(carry, P, run, g0, b):
         for i in range(N_STATE):
             y[i] = carry.y[i, g]
             dy[i] = carry.dy[i, g]
+        terms = cycle_terms(y[MESH], P[g])
+        put_g(b, j, terms)
         if carry.trig[T_VALID, g] == 0.0:
-            kernel.rhs_trig(y, q, carry.trig[T_COS, g], carry.trig[T_SIN, g], dy,
-                            side=gate.STATE)
+            kernel.rhs_trig(y, q, carry.trig[T_COS, g], carry.trig[T_SIN, g], dy, terms,
+                            runout_force(y[MESH], y[PHI], P[g]), gate.STATE)
         for i in range(N_STATE):
             b[(O_Y + i) * LW + j] = y[i]
             b[(O_K + i) * LW + j] = dy[i]
@@ -226,7 +236,7 @@ def advance_block(carry, P, run, out, blk):
     lane = _lane_scratch()
     for j in range(n_real):
         out.steps[g0 + j] = run.n_steps if carry.status[g0 + j] == OK else 0
-    general = _any_gated(P, g0, n_real)
+    general = _needs_general(P, g0, n_real)
     for step in range(run.n_steps):
         if vector_step_general(b, run.limit) if general else vector_step(b, run.limit):
             for j in range(n_real):
@@ -241,10 +251,13 @@ def advance_block(carry, P, run, out, blk):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
-def _any_gated(P, g0, n_real):
-    """Whether a lane of the block has the mesh damping gated (mesh_damping in_contact)."""
+def _needs_general(P, g0, n_real):
+    """Whether a lane of the block has the mesh damping gated (mesh_damping in_contact) or a
+    seeded fault (crack, pitting, run-out): then the block runs the general SIMD pass."""
     for j in range(n_real):
-        if P[g0 + j, P_DAMP_GATE] != 0.0:
+        p = P[g0 + j]
+        if (p[P_DAMP_GATE] != 0.0 or p[P_CRACK_S] != 0.0 or p[P_CRACK_S + 1] != 0.0
+                or p[P_PIT_F] != 0.0 or p[P_PIT_F + 1] != 0.0 or p[P_RUN_ON] != 0.0):
             return True
     return False
 

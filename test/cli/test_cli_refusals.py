@@ -22,8 +22,6 @@ ATLAS = ['--x', 'omega_h:1.0:1.5:3', '--y', 'f_m:0.05:0.2:2', '--transient', '10
 # (executable, arguments, words the one line must hold); {fixture}, {blocked} (a path under a
 # regular file: no folder can be made there) and {out} (a fresh folder) are filled in.
 CASES = [
-    ('atlas', ['--x', 'pinion_fault_severity:0:0.5:3', '--y', 'f_m:0.05:0.2:2', '--out',
-               '{out}'], 'seeded fault'),
     ('atlas', [*ATLAS, '--out', '{blocked}'], 'cannot write in --out'),
     ('atlas', [*ATLAS, '--workers', '0', '--out', '{out}'], '--workers'),
     ('bifurcation', [*BIF, '--out', '{blocked}'], 'cannot write in --out'),
@@ -35,8 +33,6 @@ CASES = [
     ('bifurcation', [*BIF, '--segments', '0', '--out', '{out}'], '--segments'),
     ('bifurcation', [*BIF, '--overlap', '-3', '--out', '{out}'], '--overlap'),
     ('bifurcation', [*BIF, '--step', 'nan', '--out', '{out}'], '--step'),
-    ('bifurcation', [*BIF, '--param', 'pinion_fault_severity', '--start', '0', '--stop',
-                     '0.5', '--step', '0.25', '--out', '{out}'], 'seeded faults'),
     ('bifurcation', [*BIF, '-p', 'omega_h:=50.0', '--out', '{out}'], 'omega_h'),
     ('analyze', ['--direct', '-p', 'omega_h:=50.0', '--out', '{out}'], 'omega_h: 50'),
     ('analyze', ['--direct', '--periods', '0', '--out', '{out}'], '--periods'),

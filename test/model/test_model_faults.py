@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 
 from gear_dyn_ros.analysis.nvh import orders
 from gear_dyn_ros.model import GearParams, Simulator
-from gear_dyn_ros.model.derived import lane_table
+from gear_dyn_ros.model.derived import lane_table, pack
 
 LINEAR = dict(half_backlash=0.0, bearing_half_clearance=[0.0] * 6)
 ALL_FAULTS = dict(pinion_fault_tooth=1, pinion_fault_severity=0.5, gear_fault_tooth=2,
@@ -229,8 +229,9 @@ def test_fault_parameters_are_validated_and_live():
     state = sim.state
     sim.set_params(pinion_fault_severity=0.3, gear_runout=1e-6)   # live, state untouched
     assert np.array_equal(sim.state, state)
-    with pytest.raises(ValueError, match='lane-batched'):
-        lane_table([GearParams(), GearParams(gear_runout=1e-6)], 'sweep')
+    # the lanes carry the faults (test_model_lanes_faults.py): a faulty set is no longer refused
+    faulty = [GearParams(), GearParams(gear_runout=1e-6)]
+    assert np.array_equal(lane_table(faulty, 'sweep'), np.stack([pack(p) for p in faulty]))
 
 
 def test_a_change_undone_before_the_next_step_leaves_the_run_bit_identical():

@@ -26,7 +26,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from ...model import kernel, lanes
-from ...model.derived import derive, has_faults, lane_table, static_equilibrium
+from ...model.derived import derive, lane_refusal, lane_table, static_equilibrium
 from ...model.layout import PHI, T_COS
 from ...model.params import GearParams, STRUCTURAL, UNITS
 from ...dynamics import poincare as pc
@@ -150,11 +150,9 @@ class AtlasSpec:
         for yv in (self.y.start, self.y.stop):       # corners: combined bounds
             for xv in (self.x.start, self.x.stop):
                 p = point_params(point_params(self.base, self.y.name, yv), self.x.name, xv)
-                if has_faults(p):   # an axis is linear: faulty inside means faulty at a corner
-                    raise ExploreError(
-                        f'{self.x.name} = {xv:g}, {self.y.name} = {yv:g}: a seeded fault; the '
-                        'atlas runs on the lane-batched kernel, which has no fault terms (run '
-                        'faulty gears on the Simulator: analyze --direct, scenario)')
+                why = lane_refusal(p)   # axes are linear: set inside means set at a corner
+                if why:
+                    raise ExploreError(f'{self.x.name} = {xv:g}, {self.y.name} = {yv:g}: {why}')
 
     def memory_bytes(self) -> int:
         """What the assembled atlas holds (section points dominate), plus one tile in flight."""
