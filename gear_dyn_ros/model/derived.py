@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -16,9 +16,10 @@ import numpy as np
 from .errors import ParameterError
 from .faults import TEETH
 from .layout import (D, N_PARAMS, N_STATE, P_A, P_BACKLASH, P_BBAR, P_EPS,  # noqa: F401
-                     P_CRACK_S, P_CRACK_TOOTH, P_F_M, P_KBAR, P_LAMBDA, P_ME_M1, P_ME_M2,
-                     P_OMEGA_H, P_PIT_C0, P_PIT_F, P_PIT_INV, P_PIT_TOOTH, P_RUN_F, P_RUN_ON,
-                     P_RUN_PHASE, P_SPLIT, P_YSIGN, P_ZETA_B, P_ZETA_M, P_ZETA_M1, P_ZETA_M2)
+                     P_CRACK_S, P_CRACK_TOOTH, P_DAMP_FACTOR, P_DAMP_GATE, P_F_M, P_KBAR,
+                     P_LAMBDA, P_LOAD_GAIN, P_ME_M1, P_ME_M2, P_OMEGA_H, P_PIT_C0, P_PIT_F,
+                     P_PIT_INV, P_PIT_TOOTH, P_RUN_F, P_RUN_ON, P_RUN_PHASE, P_SPLIT, P_YSIGN,
+                     P_ZETA_B, P_ZETA_M, P_ZETA_M1, P_ZETA_M2)
 from .params import GearParams
 
 # Which body (0 pinion, 1 gear) each bearing coordinate belongs to, and the sign/coefficient
@@ -45,6 +46,9 @@ class Derived:
     backlash_bar: float        # b / b_c
     clearance_bar: List[float]  # b_ij / b_c
     ysign: float               # +1 consistent, -1 printed
+    damping_factor: float      # 2 or 4: the mesh row's damping factor * zeta_m * a6
+    load_gain: float           # 1 (load_term f_m) or a6 (a6_f_m): the mesh row's load gain f_m
+    contact_damping: bool      # mesh_damping in_contact: c_m delta' only while |delta| > b
     b_c: float
     k_m: float
     mesh_frequency_hz: float   # Omega_h / 2 pi at the current omega_h [Hz]
@@ -82,6 +86,9 @@ def derive(p: GearParams) -> Derived:
         backlash_bar=p.half_backlash / b_c,
         clearance_bar=[c / b_c for c in p.bearing_half_clearance],
         ysign=1.0 if p.force_sign == 'consistent' else -1.0,
+        damping_factor=float(p.mesh_damping_factor),
+        load_gain=a[5] if p.load_term == 'a6_f_m' else 1.0,
+        contact_damping=p.mesh_damping == 'in_contact',
         b_c=b_c, k_m=p.mesh_stiffness,
         mesh_frequency_hz=p.omega_h * omega_n / (2.0 * math.pi),
         force_unit_mesh=m_e * b_c * omega_n ** 2,
@@ -120,6 +127,9 @@ def pack(p: GearParams, d: Optional[Derived] = None) -> np.ndarray:
     v[P_F_M] = p.f_m
     v[P_YSIGN] = d.ysign
     v[P_SPLIT] = 1.0 if p.split_at_clearances else 0.0
+    v[P_DAMP_FACTOR] = d.damping_factor
+    v[P_LOAD_GAIN] = d.load_gain
+    v[P_DAMP_GATE] = 1.0 if d.contact_damping else 0.0
     _pack_faults(p, d, v)
     return v
 
@@ -140,25 +150,34 @@ def _pack_faults(p: GearParams, d: Derived, v: np.ndarray) -> None:
     v[P_RUN_ON] = 1.0 if (p.pinion_runout != 0.0 or p.gear_runout != 0.0) else 0.0
 
 
-def has_faults(p: GearParams) -> bool:
-    """Whether any seeded fault is active (a severity or amplitude above zero)."""
-    return any(getattr(p, f'{b}_{k}') != 0.0 for b in ('pinion', 'gear')
-               for k in ('fault_severity', 'pitting_amplitude', 'runout', 'unbalance',
-                         'bearing_outer_severity', 'bearing_inner_severity',
-                         'bearing_element_severity', 'bearing_cage_severity'))
+# Parameters whose non-zero values the lane-batched kernel does not carry (the scalar kernel's
+# terms that lanes.py has not got): lane_table refuses such a set rather than silently running
+# it without them.  The seeded gear faults (crack, pitting, run-out) are on the lanes; the
+# bearing defects and the unbalance (bearing_force.py) are not yet.
+LANE_UNSUPPORTED: Tuple[str, ...] = tuple(
+    f'{shaft}_{k}' for shaft in ('pinion', 'gear')
+    for k in ('unbalance', 'bearing_outer_severity', 'bearing_inner_severity',
+              'bearing_element_severity', 'bearing_cage_severity'))
+
+
+def lane_refusal(p: GearParams) -> Optional[str]:
+    """Why the lanes cannot run ``p`` (a parameter of LANE_UNSUPPORTED is set), or None."""
+    names = [n for n in LANE_UNSUPPORTED if getattr(p, n) != 0.0]
+    if names:
+        return (f"{', '.join(names)} not supported on the lane-batched kernel; run it on the "
+                'Simulator (analyze --direct, scenario)')
+    return None
 
 
 def lane_table(plist: List[GearParams], what: str) -> np.ndarray:
     """(L, N_PARAMS) packed vectors for the lane-batched kernel (model/lanes.py).
 
-    The lanes integrate the healthy model only (their vector step has no per-lane mesh-cycle
-    fault terms), so a parameter set with a seeded fault is refused rather than silently run
-    without it."""
-    faulty = [i for i, p in enumerate(plist) if has_faults(p)]
-    if faulty:
-        raise ParameterError(f'{what}: seeded faults (fault severity, pitting amplitude, run-out) '
-                             'are not supported on the lane-batched kernel (point '
-                             f'{faulty[0]}); run faulty gears on the Simulator')
+    The lanes carry the seeded faults and every reading; a set with a term they do not carry
+    (:data:`LANE_UNSUPPORTED`) is refused, naming the first such point."""
+    for i, p in enumerate(plist):
+        why = lane_refusal(p)
+        if why:
+            raise ParameterError(f'{what}: point {i}: {why}')
     return np.ascontiguousarray(np.stack([pack(p) for p in plist]))
 
 
@@ -175,12 +194,13 @@ def static_equilibrium(p: GearParams) -> np.ndarray:
     """Closed-form rest state (N_STATE entries, phi = 0, mesh cycle 0) at mean stiffness and no
     excitation.
 
-    With all velocities and accelerations zero, the mesh row gives a6 f(delta) = f_m, and each
-    bearing row k_ij f(X) = (mesh force coefficient) * (m_e/m_j) f(delta).
+    With all velocities and accelerations zero, the mesh row gives a6 f(delta) = f_m (with
+    load_term a6_f_m: f(delta) = f_m), and each bearing row
+    k_ij f(X) = (mesh force coefficient) * (m_e/m_j) f(delta).
     """
     d = derive(p)
     state = np.zeros(N_STATE)
-    f_delta = p.f_m / d.a[5]
+    f_delta = p.f_m if p.load_term == 'a6_f_m' else p.f_m / d.a[5]
     state[D] = _undo_dead_zone(f_delta, d.backlash_bar)
     for i in range(6):
         coef = FORCE_SIGN[i] * d.a[FORCE_COEF[i]] * (d.ysign if FORCE_YSIGNED[i] else 1.0)
@@ -231,5 +251,11 @@ def describe(p: GearParams) -> str:
         shaft, what = key.split('_', 1)
         label = 'shaft rate' if what == 'shaft_hz' else what.split('_')[1].upper()
         rows[f'{shaft} {label} at omega_h [Hz]'] = f'{f:.6g}'
+    rows['mesh_damping_factor: mesh row damping'] = (
+        f'{p.mesh_damping_factor} zeta_m a6 = {d.damping_factor * d.zeta_m * d.a[5]:.6g}')
+    rows['load_term: mesh row load'] = (
+        f"{'a6 f_m' if p.load_term == 'a6_f_m' else 'f_m'} = {d.load_gain * p.f_m:.6g}")
+    rows['mesh_damping'] = (p.mesh_damping + (' (c_m delta\' only while |delta| > b)'
+                                              if d.contact_damping else ''))
     width = max(len(k) for k in rows)
     return '\n'.join(f'{k:<{width}}  {v}' for k, v in rows.items())
