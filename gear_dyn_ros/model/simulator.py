@@ -279,9 +279,8 @@ class Simulator:
     def _kernel_vector(self, n_steps: int) -> np.ndarray:
         """The kernel's vector for the next n_steps (bearing impulse rows for their span)."""
         phi0 = 2.0 * math.pi * self._y[MESH] + self._y[PHI]
-        phi1 = phi0 + n_steps * self.step * self._params.omega_h
-        return self._trains.kernel_vector(self._p, N_PARAMS, self._params, self._derived,
-                                          phi0, phi1)
+        return self._trains.kernel_vector(self._p, N_PARAMS, self._params, self._derived, phi0,
+                                          phi0 + n_steps * self.step * self._params.omega_h)
 
     @property
     def bearing_seed(self) -> int:
