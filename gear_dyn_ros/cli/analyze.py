@@ -41,6 +41,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help='mesh periods discarded at the start of each segment (default 300)')
     ap.add_argument('--lyapunov-periods', type=int_in(0), default=1000,
                     help='renormalisation periods of the exponent (0: skip; default 1000)')
+    ap.add_argument('--decide', type=int_in(0), default=3, metavar='N',
+                    help='rerun an exponent that cannot decide the class over 2x, 4x, ... its '
+                    'periods, up to N doublings, then call the run undecided (0: no reruns, '
+                    'the plain classification; default 3)')
     ap.add_argument('--out', default=None,
                     help='output folder for PNG + JSON (default: <run>_analysis/ or '
                     './analysis/)')
@@ -54,7 +58,9 @@ def _summary_line(rep: dict) -> str:
     return (f"[{seg['t_start_s']:.4f} s, {seg['t_end_s']:.4f} s] omega_h = "
             f"{rep['parameters']['omega_h']:g}: {c['motion']}; largest Lyapunov exponent "
             f"{c['lyapunov_per_mesh_period']:+.4f} +- {c['lyapunov_stderr']:.4f} per mesh "
-            f"period; {c['impact_regime']}")
+            f"period; {c['impact_regime']}"
+            + (f" ({c['decision']['reason']})" if not c.get('decision', {}).get('decided', True)
+               else ''))
 
 
 def _analyzed_topics() -> Tuple[str, ...]:
@@ -141,7 +147,8 @@ def _reports(args: argparse.Namespace) -> Union[List[dict], str]:
     """The per-segment reports, or a one-line reason why there are none."""
     from ..analysis.run.analyze import analyze_direct, analyze_recording
     from ..recording.errors import RecordingError
-    kw = dict(transient_periods=args.transient, lyapunov_periods=args.lyapunov_periods)
+    kw = dict(transient_periods=args.transient, lyapunov_periods=args.lyapunov_periods,
+              decide=args.decide)
     if _nvh_only(args):
         return []
     if args.direct:

@@ -57,6 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument('--serial', action='store_true', help='no prange (same results)')
     ap.add_argument('--lyapunov', action='store_true',
                     help='largest exponent per point (chaotic vs quasi-periodic; +25 %% time)')
+    ap.add_argument('--decide', type=int_in(0), default=3, metavar='N',
+                    help='with --lyapunov: run a point whose evidence is ambiguous longer '
+                    '(2x, 4x, ... its record, up to N doublings), then call it undecided '
+                    '(0: the plain classification; default 3)')
     ap.add_argument('--format', choices=('npz', 'csv', 'both'), default='both',
                     help='data files next to the PNG (default both)')
     ap.add_argument('--out', default='bifurcation', help='output folder (default ./bifurcation)')
@@ -119,7 +123,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ckpt = prefix + '.checkpoint.npz'
     kw = dict(mode='fresh' if args.fresh else 'continuation',
               direction='down' if args.down else 'up', segments=args.segments,
-              overlap=args.overlap, lyapunov=args.lyapunov)
+              overlap=args.overlap, lyapunov=args.lyapunov,
+              decide=args.decide if args.lyapunov else 0)
     try:
         if args.workers is not None or args.scheduler:
             res = _on_dask(args, base, values, prefix + '_tiles', kw)

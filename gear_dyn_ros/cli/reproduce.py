@@ -7,7 +7,7 @@ import os
 import sys
 from typing import Optional, Sequence
 
-from .common import exits_2, float_in, int_in, Parser, writable_dir
+from .common import exits_2, fail, float_in, int_in, Parser, writable_dir
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -22,8 +22,61 @@ def build_parser() -> argparse.ArgumentParser:
                     help='mesh periods per sweep point before the record (default: the grid\'s)')
     ap.add_argument('--record', type=int_in(4), default=None,
                     help='recorded mesh periods per sweep point, >= 4 (default: the grid\'s)')
+    ap.add_argument('--decide', type=int_in(0), default=None, metavar='N',
+                    help='record doublings a sweep point with ambiguous evidence gets before '
+                    'it is called undecided (0: none; default 3)')
+    ap.add_argument('--readings', nargs='?', const='all', default=None, metavar='SPEC',
+                    help='the claims scorecard per reading of the printed equations, as one '
+                    'table (no figures): every combination, or those SPEC names: readings '
+                    'separated by ";", each "name=value,..." (value a|b or * for several), '
+                    'e.g. "mesh_damping=in_contact,load_term=a6_f_m"')
+    ap.add_argument('--workers', type=int_in(0), default=2,
+                    help='with --readings: Dask worker processes of an embedded cluster on '
+                    '127.0.0.1, one reading per task (0: in this process; default 2)')
+    ap.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
+                    help='with --readings: run the readings on this Dask scheduler')
     ap.add_argument('--no-progress', action='store_true', help='no progress bar on stderr')
     return ap
+
+
+def _readings(args: argparse.Namespace, s) -> int:
+    """``--readings``: the table on stdout, readings.md/json in --out."""
+    import json
+    import time
+    from ..analysis.reproduce import readings as rd
+    from ..analysis.reproduce.report import _json_default
+    chosen = rd.parse_readings(args.readings)
+    client = cluster = None
+    if args.scheduler or args.workers:
+        from ..analysis.explore.tiles import (close_quietly, connect, quiet_client_logs,
+                                              SchedulerUnreachable)
+        quiet_client_logs()
+        try:
+            client, cluster = connect(args.scheduler, args.workers or 2)
+        except SchedulerUnreachable as exc:
+            return fail('reproduce', str(exc))
+
+    def done(card: dict) -> None:
+        if not args.no_progress:
+            print(f"[reproduce] reading {rd.reading_text(card['reading'])}: "
+                  f"{card['elapsed_s']:.0f} s", file=sys.stderr, flush=True)
+
+    t0 = time.monotonic()
+    try:
+        cards = rd.scorecards(chosen, s, client, done)
+    finally:
+        if client is not None:
+            close_quietly(client, cluster)
+    elapsed = time.monotonic() - t0
+    print(rd.table(cards))
+    with open(os.path.join(args.out, 'readings.md'), 'w', encoding='utf-8') as f:
+        f.write(rd.markdown(cards, s, elapsed))
+    with open(os.path.join(args.out, 'readings.json'), 'w', encoding='utf-8') as f:
+        json.dump({'settings': s.__dict__, 'elapsed_s': elapsed, 'readings': cards}, f,
+                  indent=1, default=_json_default)
+    print(f"{len(cards)} readings in {elapsed:.0f} s; wrote "
+          f"{os.path.join(args.out, 'readings.md')}")
+    return 0
 
 
 @exits_2('reproduce')
@@ -31,8 +84,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     """Regenerate the paper's Figures 2-15 and the claims table."""
     from ..analysis.reproduce import reproduce, settings_for
     args = build_parser().parse_args(argv)
-    s = settings_for(args.quick, step=args.step, transient=args.transient, record=args.record)
+    s = settings_for(args.quick, step=args.step, transient=args.transient, record=args.record,
+                     decide=args.decide)
     writable_dir(args.out)
+    if args.readings is not None:
+        return _readings(args, s)
     result = reproduce(args.out, s, progress=not args.no_progress)
     for r in result['claims']:
         print(f"[{r['agree']:>3}] Fig. {r['figure']}: {r['paper']} -- model: {r['model']}")

@@ -13,7 +13,10 @@ Motion (one mesh period T = 2 pi / (omega_h omega_n) is the unit of time):
 * ``unresolved`` -- no period, and ``lambda < -band`` (a long period, or a transient that has
   not died out) or the section points still contract (settling slowly near a bifurcation);
 * ``nonperiodic`` -- no period and no exponent to tell chaos from a torus;
-* ``diverged`` -- the integration left the state bound (sweeps only).
+* ``diverged`` -- the integration left the state bound (sweeps only);
+* ``undecided`` -- the evidence stayed ambiguous after the point was run longer under the
+  decision budget (:func:`ambiguity`, docs/explanation/classification.md); reported with its
+  figures instead of a guess.
 
 with ``band = max(LYAP_CHAOS, SIGMA x standard error)`` (LYAP_CHAOS alone when the error is
 unknown): an exponent counts as non-zero only if it is both physically and statistically so.
@@ -52,6 +55,21 @@ QUASI_PERIODIC = 'quasi-periodic'
 UNRESOLVED = 'unresolved'
 NONPERIODIC = 'nonperiodic'
 DIVERGED = 'diverged'
+UNDECIDED = 'undecided'
+NONPERIODIC_CLASSES = (CHAOTIC, QUASI_PERIODIC, UNRESOLVED, NONPERIODIC, UNDECIDED)
+
+# -- deciding near zero ---------------------------------------------------------------------
+
+NEAR_RETURN = 10.0          # a return within this many tolerances, not accepted: a near miss
+DECIDE_BUDGET = 3           # record doublings an ambiguous point may get (2x, 4x, 8x)
+DECIDED, AMBIG_EXPONENT, AMBIG_NEAR_PERIOD, AMBIG_SETTLING, AMBIG_CONTRADICTION = range(5)
+AMBIGUITY = {
+    DECIDED: 'decided',
+    AMBIG_EXPONENT: f'exponent within {SIGMA:g} standard errors of an edge of the zero band',
+    AMBIG_NEAR_PERIOD: f'no period, but a return within {NEAR_RETURN:g} tolerances',
+    AMBIG_SETTLING: 'no period, section points still contracting',
+    AMBIG_CONTRADICTION: 'a period, but a chaotic exponent',
+}
 
 REGIMES = ('no impact', 'single-sided impact', 'double-sided impact')
 NO_IMPACT, SINGLE_SIDED, DOUBLE_SIDED = REGIMES
@@ -161,6 +179,60 @@ def motion(period: int, lam: float = math.nan, stderr: float = math.nan,
     return QUASI_PERIODIC
 
 
+def exponent_side(lam: float, stderr: float) -> Optional[int]:
+    """+1 (chaotic), 0 (zero), -1 (negative) or None (cannot tell at SIGMA standard errors).
+
+    The exponent's interval lam +- SIGMA x stderr must lie wholly beyond +LYAP_CHAOS,
+    wholly inside [-LYAP_CHAOS, +LYAP_CHAOS] or wholly below -LYAP_CHAOS.  A torus' exponent
+    is zero, so "within SIGMA standard errors of zero" alone would never let it decide; it is
+    the band's edges the interval must not straddle.  No standard error: no decision.
+    """
+    if not (math.isfinite(lam) and math.isfinite(stderr)):
+        return None
+    lo, hi = lam - SIGMA * stderr, lam + SIGMA * stderr
+    if lo > LYAP_CHAOS:
+        return 1
+    if hi < -LYAP_CHAOS:
+        return -1
+    if lo >= -LYAP_CHAOS and hi <= LYAP_CHAOS:
+        return 0
+    return None
+
+
+def ambiguity(period: int, lam: float, stderr: float, ratio: float = math.nan,
+              near: float = math.inf, status: int = STATUS_OK) -> int:
+    """Why a point's evidence cannot decide its class (DECIDED = 0 when it can).
+
+    ``near``: the smallest return residual over its tolerance (:func:`poincare.near_return`).
+    A period decides unless the exponent is confidently chaotic; without one, the exponent
+    must decide (:func:`exponent_side`), and a zero or negative one only counts once the
+    section has neither a near-miss return nor still-contracting points.  Diverged points are
+    decided (diverged).
+    """
+    if status != STATUS_OK or period < 0:
+        return DECIDED
+    if period > 0:
+        return AMBIG_CONTRADICTION if exponent_side(lam, stderr) == 1 else DECIDED
+    side = exponent_side(lam, stderr)
+    if side is None:
+        return AMBIG_EXPONENT
+    if side == 1:
+        return DECIDED
+    if near <= NEAR_RETURN:
+        return AMBIG_NEAR_PERIOD
+    if is_settling(ratio):
+        return AMBIG_SETTLING
+    return DECIDED
+
+
+def decided_motion(period: int, lam: float, stderr: float, ratio: float = math.nan,
+                   near: float = math.inf, status: int = STATUS_OK) -> str:
+    """:func:`motion` if the evidence decides (:func:`ambiguity`), else UNDECIDED."""
+    if ambiguity(period, lam, stderr, ratio, near, status) != DECIDED:
+        return UNDECIDED
+    return motion(period, lam, stderr, ratio, status)
+
+
 def label_points(period: np.ndarray, lyap: Optional[np.ndarray], status: np.ndarray,
                  spread_ratio: Optional[np.ndarray] = None) -> list:
     """:func:`motion` of every sweep point (``lyap``: (n, 2) exponent and standard error)."""
@@ -205,4 +277,5 @@ def thresholds(rtol: float, atol: float, n_max: int) -> dict:
             'lyapunov_chaos_per_period': LYAP_CHAOS, 'sigma': SIGMA,
             'settling_spread_ratio': SETTLING_RATIO,
             'spectrum_lattice_fraction': SPECTRUM_LATTICE_FRACTION,
-            'min_samples_per_mesh_period': MIN_SAMPLES_PER_PERIOD}
+            'min_samples_per_mesh_period': MIN_SAMPLES_PER_PERIOD,
+            'near_return_tolerances': NEAR_RETURN, 'decide_budget_doublings': DECIDE_BUDGET}

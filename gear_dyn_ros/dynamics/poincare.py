@@ -68,6 +68,24 @@ def detect_periods(d: np.ndarray, v: np.ndarray, n_max: int = N_MAX, rtol: float
     return period
 
 
+def near_return(d: np.ndarray, v: np.ndarray, n_max: int = N_MAX, rtol: float = RTOL,
+                atol: float = ATOL) -> np.ndarray:
+    """Per row, the smallest return residual r_n (n = 1..n_max) over the period tolerance.
+
+    A row without a detected period but with a value near 1 came back almost as close as an
+    nT orbit does: a slow approach to a periodic orbit, which a longer record settles
+    (``classify.NEAR_RETURN``).  Rows without finite residuals give +inf.
+    """
+    d = np.atleast_2d(np.asarray(d, dtype=float))
+    v = np.atleast_2d(np.asarray(v, dtype=float))
+    res = return_residuals(d, v, n_max)
+    tol = rtol * spread(d, v) + atol
+    with np.errstate(invalid='ignore', divide='ignore'):
+        q = res / tol[:, None]
+    q = np.where(np.isfinite(q), q, np.inf)
+    return np.min(q, axis=-1) if q.shape[-1] else np.full(d.shape[0], np.inf)
+
+
 def count_clusters(d: np.ndarray, v: np.ndarray, tol: float) -> int:
     """Number of groups of points closer than tol to their group's first point."""
     centres: list = []

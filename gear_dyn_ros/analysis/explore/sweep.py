@@ -189,15 +189,18 @@ def _load_checkpoint(checkpoint: Optional[str], resume: bool, key: str) -> Optio
 
 
 Setup = namedtuple('Setup', ['values', 'tables', 'order', 'seg', 'plan', 'mode', 'config',
-                             'key'])
-"""Everything a sweep (or a range of its segments) runs from; ``key`` is its identity."""
+                             'key', 'decide'])
+"""Everything a sweep (or a range of its segments) runs from; ``key`` is its identity;
+``decide`` the record doublings an ambiguous point may get (0: no decision stage)."""
 
 
 def setup(base: GearParams, name: str, values: Sequence[float], transient_periods: int = 300,
           record_periods: int = 100, mode: str = 'continuation', direction: str = 'up',
           segments: Optional[int] = None, overlap: int = 0, lyapunov: bool = False,
-          d0: float = DEFAULT_D0, limit: float = 1.0e3) -> Setup:
+          d0: float = DEFAULT_D0, limit: float = 1.0e3, decide: int = 0) -> Setup:
     """Check the inputs and build the tables, segments and identity of a sweep."""
+    if decide and not lyapunov:
+        raise ExploreError('deciding ambiguous points needs the exponent (lyapunov)')
     if mode not in ('continuation', 'fresh'):
         raise ExploreError("mode must be 'continuation' or 'fresh'")
     if direction not in ('up', 'down'):
@@ -219,7 +222,10 @@ def setup(base: GearParams, name: str, values: Sequence[float], transient_period
                   record_periods=int(record_periods), mode=mode, direction=direction,
                   segments=int(seg.lo.size), overlap=int(overlap), lyapunov=bool(lyapunov),
                   d0=float(d0), limit=float(limit))
-    return Setup(values, tables, order, seg, plan, mode, cfg, json.dumps(cfg, sort_keys=True))
+    if decide:
+        cfg['decide_budget'] = int(decide)      # absent when 0: older identities unchanged
+    return Setup(values, tables, order, seg, plan, mode, cfg, json.dumps(cfg, sort_keys=True),
+                 int(decide))
 
 
 def sweep(base: GearParams, name: str, values: Sequence[float], transient_periods: int = 300,
@@ -228,8 +234,12 @@ def sweep(base: GearParams, name: str, values: Sequence[float], transient_period
           lyapunov: bool = False, d0: float = DEFAULT_D0, limit: float = 1.0e3,
           checkpoint: Optional[str] = None, resume: bool = False,
           checkpoint_every_s: float = 10.0, progress: bool = True,
-          rounds: int = 50, stop_after_rounds: Optional[int] = None) -> SweepResult:
+          rounds: int = 50, stop_after_rounds: Optional[int] = None,
+          decide: int = 0) -> SweepResult:
     """Sweep ``name`` over ``values``; returns the section points of every value.
+
+    ``decide`` > 0 runs every ambiguous point longer, up to that many record doublings, and
+    labels those still ambiguous 'undecided' (:mod:`.decide`; needs ``lyapunov``).
 
     ``segments`` (continuation mode) defaults to SEGMENTS_PER_THREAD x numba's thread count
     (fewer if a segment would get less than MIN_SEGMENT_POINTS points): one segment is one lane
@@ -238,7 +248,7 @@ def sweep(base: GearParams, name: str, values: Sequence[float], transient_period
     ``stop_after_rounds`` raises KeyboardInterrupt after that many rounds (tests of resume).
     """
     su = setup(base, name, values, transient_periods, record_periods, mode, direction,
-               segments, overlap, lyapunov, d0, limit)
+               segments, overlap, lyapunov, d0, limit, decide)
     state = (_load_checkpoint(checkpoint, resume, su.key)
              or _fresh_state(su.tables, su.order, su.seg, int(record_periods) + 3))
     elapsed = _run_rounds(state, su.seg, su.order, su.tables, su.plan, su.mode, rounds,
@@ -247,7 +257,26 @@ def sweep(base: GearParams, name: str, values: Sequence[float], transient_period
                           checkpoint, su.key, checkpoint_every_s, stop_after_rounds)
     if checkpoint and os.path.exists(checkpoint):
         os.remove(checkpoint)
-    return result_of(su, name, state, elapsed)
+    res = result_of(su, name, state, elapsed)
+    if su.decide:
+        t0 = time.monotonic()
+        res.decision = decide_rows(su, np.arange(su.values.size), state, parallel)
+        res.elapsed_s += time.monotonic() - t0
+    return res
+
+
+def decide_rows(su: Setup, idx: np.ndarray, arrays: Dict[str, np.ndarray],
+                parallel: bool = False) -> Dict[str, np.ndarray]:
+    """decide.decide_points of the points ``idx`` of the sweep, from their arrays (rows in
+    the order of ``idx``)."""
+    from .decide import decide_points
+    rows = np.arange(idx.size)
+    tab = Tables(su.tables.p[idx], su.tables.h[idx], su.tables.eq[idx])
+    return decide_points(tab, su.plan.spp, su.plan.n_rec // su.plan.spp,
+                         arrays['state_end'][rows], arrays['d'][rows], arrays['v'][rows],
+                         arrays['count'][rows], arrays['lyap'][rows], arrays['status'][rows],
+                         su.decide, su.plan.d0, su.plan.limit,
+                         lanes.advance_parallel if parallel else lanes.advance)
 
 
 def result_of(su: Setup, name: str, state: Dict[str, np.ndarray],
@@ -284,7 +313,10 @@ def run_segments(su: Setup, first: int, stop: int, parallel: bool = False,
     _run_rounds(state, su.seg, su.order, su.tables, su.plan, su.mode, rounds, parallel,
                 Progress(1, '', enabled=False), None, su.key, 0.0, None)
     idx = segment_points(su, first, stop)
-    return {f: state[f][idx] for f in POINT_FIELDS}
+    out = {f: state[f][idx] for f in POINT_FIELDS}
+    if su.decide:
+        out.update(decide_rows(su, idx, out, parallel))
+    return out
 
 
 def _run_rounds(state: Dict, seg: Segments, order: np.ndarray, tables: Tables, plan: Plan,

@@ -27,6 +27,8 @@ from ...model import lanes
 from ...model.layout import N_STATE
 from ...model.params import GearParams
 from .tiles import map_tiles
+from ...dynamics.lyapunov import DEFAULT_D0
+from .decide import DECISION_FIELDS
 from .sweep import POINT_FIELDS, result_of, run_segments, segment_points, setup, Setup
 from .sweep_result import SweepResult
 
@@ -77,16 +79,19 @@ def sweep_on_dask(client, base: GearParams, name: str, values, transient_periods
                   tiles_dir: str = 'sweep_tiles', resume: bool = False,
                   per_tile: Optional[int] = None,
                   on_points: Optional[Callable[[int, int], None]] = None,
-                  tile_cpu_s: Optional[Dict[int, float]] = None) -> SweepResult:
+                  tile_cpu_s: Optional[Dict[int, float]] = None,
+                  decide: int = 0) -> SweepResult:
     """:func:`sweep.sweep` computed as tiles on ``client``'s cluster (same numbers, bit for bit).
 
     ``segments`` defaults as in sweep() (from this process' numba thread count), so give it
     explicitly to get the same sweep from clients on different machines.  ``on_points(done,
     reused)`` is called after every tile (progress); ``tile_cpu_s`` receives the CPU seconds
-    of every tile computed (benchmarks).
+    of every tile computed (benchmarks).  ``decide``: as in sweep(), each tile deciding its
+    own points (a point's decision depends on nothing else).
     """
     args = (base.to_dict(), name, np.asarray(values, dtype=np.float64), int(transient_periods),
-            int(record_periods), mode, direction, segments, int(overlap), bool(lyapunov))
+            int(record_periods), mode, direction, segments, int(overlap), bool(lyapunov),
+            DEFAULT_D0, 1.0e3, int(decide))
     su = _setup(args)
     args = args[:7] + (int(su.seg.lo.size),) + args[8:]    # the segment count, fixed here
     tiles = tiles_of(su, args, per_tile)
@@ -95,12 +100,18 @@ def sweep_on_dask(client, base: GearParams, name: str, values, transient_periods
     state = {'d': np.full((n, cap), np.nan), 'v': np.full((n, cap), np.nan),
              'count': np.zeros(n, dtype=np.int64), 'status': np.zeros(n, dtype=np.int64),
              'lyap': np.full((n, 2), np.nan), 'state_end': np.zeros((n, N_STATE))}
+    fields = POINT_FIELDS + (DECISION_FIELDS if su.decide else ())
+    decision: Dict[str, np.ndarray] = {}
     done = [0, 0]
 
     def put(k: int, arrays: Dict[str, np.ndarray], reused: bool) -> None:
         idx = segment_points(su, tiles[k].first, tiles[k].stop)
         for f in POINT_FIELDS:
             state[f][idx] = arrays[f]
+        for f in fields[len(POINT_FIELDS):]:
+            if f not in decision:
+                decision[f] = np.zeros((n,) + arrays[f].shape[1:], dtype=arrays[f].dtype)
+            decision[f][idx] = arrays[f]
         done[0] += idx.size
         done[1] += idx.size if reused else 0
         if tile_cpu_s is not None and not reused:
@@ -110,6 +121,7 @@ def sweep_on_dask(client, base: GearParams, name: str, values, transient_periods
 
     key = hashlib.sha1((su.key + f'|tile={tiles[0].stop - tiles[0].first}').encode()).hexdigest()
     t0 = time.monotonic()
-    map_tiles(client, run_sweep_tile, tiles, key, tiles_dir, POINT_FIELDS, resume, put,
-              'sweep')
-    return result_of(su, name, state, time.monotonic() - t0)
+    map_tiles(client, run_sweep_tile, tiles, key, tiles_dir, fields, resume, put, 'sweep')
+    res = result_of(su, name, state, time.monotonic() - t0)
+    res.decision = decision or None
+    return res

@@ -35,6 +35,7 @@ class SweepResult:
     state_end: Optional[np.ndarray] = None     # (n, N_STATE) model state after each point
     config: Dict[str, Any] = field(default_factory=dict)
     elapsed_s: float = 0.0
+    decision: Optional[Dict[str, np.ndarray]] = None    # decide.DECISION_FIELDS, if decided
 
     @property
     def period(self) -> np.ndarray:
@@ -42,7 +43,18 @@ class SweepResult:
 
     @property
     def labels(self) -> List[str]:
+        """Class per point: the decided ones (and 'undecided') where the sweep was decided."""
+        if self.decision is not None:
+            from .decide import decided_labels
+            return decided_labels(self.decision)
         return label_points(self.period, self.lyap, self.status, self.spread_ratio)
+
+    def undecided(self) -> List[dict]:
+        """The undecided points with their figures (none if the sweep was not decided)."""
+        if self.decision is None:
+            return []
+        from .decide import undecided_figures
+        return undecided_figures(self.decision, self.values, self.name)
 
     @property
     def spread_ratio(self) -> np.ndarray:
@@ -56,7 +68,7 @@ class SweepResult:
                             period=self.period, labels=np.array(self.labels),
                             state_end=(self.state_end if self.state_end is not None
                                        else np.zeros((0, N_STATE))),
-                            config=json.dumps(self.config))
+                            config=json.dumps(self.config), **(self.decision or {}))
 
     def save_csv(self, points_path: str, classes_path: str) -> None:
         """Long CSV of all section points, and one row per value with its class."""
@@ -66,12 +78,15 @@ class SweepResult:
                 for k in range(int(self.count[i])):
                     f.write(f'{val!r},{k},{float(self.d[i, k])!r},{float(self.v[i, k])!r}\n')
         period, labels = self.period, self.labels
+        dec = self.decision
         with open(classes_path, 'w', encoding='utf-8') as f:
-            f.write(f'{self.name},class,period_n,lyapunov_per_period,lyapunov_stderr,points\n')
+            f.write(f'{self.name},class,period_n,lyapunov_per_period,lyapunov_stderr,points'
+                    + (DECISION_CSV_HEAD if dec is not None else '') + '\n')
             for i, val in enumerate(self.values.tolist()):
                 lam = self.lyap[i].tolist() if self.lyap is not None else (math.nan, math.nan)
                 f.write(f'{val!r},{labels[i]},{int(period[i])},{lam[0]!r},{lam[1]!r},'
-                        f'{int(self.count[i])}\n')
+                        f'{int(self.count[i])}' + (_decision_cells(dec, i) if dec else '')
+                        + '\n')
 
     @classmethod
     def load_npz(cls, path: str) -> 'SweepResult':
@@ -81,4 +96,20 @@ class SweepResult:
                    count=z['count'], status=z['status'], lyap=lyap if lyap.size else None,
                    state_end=(z['state_end'] if 'state_end' in z.files and z['state_end'].size
                               else None),
-                   config=json.loads(str(z['config'])))
+                   config=json.loads(str(z['config'])),
+                   decision=({k: z[k] for k in _DECISION_KEYS} if 'dec_reason' in z.files
+                             else None))
+
+
+_DECISION_KEYS = ('dec_period', 'dec_lyap', 'dec_ratio', 'dec_near', 'dec_rounds',
+                  'dec_reason', 'dec_status', 'dec_periods')   # decide.DECISION_FIELDS
+DECISION_CSV_HEAD = (',decided_period_n,decided_lyapunov_per_period,decided_lyapunov_stderr,'
+                     'near_return_tolerances,extra_rounds,record_periods,ambiguity')
+
+
+def _decision_cells(dec: Dict[str, np.ndarray], i: int) -> str:
+    """The decision's figures of point i as CSV cells (the ambiguity left, 0 = decided)."""
+    return (f",{int(dec['dec_period'][i])},{float(dec['dec_lyap'][i, 0])!r},"
+            f"{float(dec['dec_lyap'][i, 1])!r},{float(dec['dec_near'][i])!r},"
+            f"{int(dec['dec_rounds'][i])},{int(dec['dec_periods'][i])},"
+            f"{int(dec['dec_reason'][i])}")

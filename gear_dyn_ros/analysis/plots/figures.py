@@ -214,7 +214,8 @@ def _marker_size(res: SweepResult) -> float:
 
 _SHADES = {cl.CHAOTIC: ('#f8cccc', f'chaotic (exponent > {cl.LYAP_CHAOS:g}/period, '
                                    f'> {cl.SIGMA:g} se)'),
-           cl.QUASI_PERIODIC: ('#dde6f3', 'quasi-periodic / unresolved')}
+           cl.QUASI_PERIODIC: ('#dde6f3', 'quasi-periodic / unresolved'),
+           cl.UNDECIDED: ('#f3ecc8', 'undecided (ambiguous after the longer runs)')}
 
 
 def _shade_classes(ax, res: SweepResult, scale: float) -> None:
@@ -223,7 +224,7 @@ def _shade_classes(ax, res: SweepResult, scale: float) -> None:
     if res.values.size < 2:
         return
     half = 0.5 * float(np.median(np.diff(res.values))) * scale
-    kinds = [cl.CHAOTIC if lab == cl.CHAOTIC else
+    kinds = [lab if lab in (cl.CHAOTIC, cl.UNDECIDED) else
              (cl.QUASI_PERIODIC if lab in (cl.QUASI_PERIODIC, cl.UNRESOLVED, cl.NONPERIODIC)
               else None) for lab in res.labels]
     xs = res.values * scale

@@ -20,6 +20,7 @@ def _summary(res: SweepResult) -> Dict[str, Any]:
             'chaotic_width': _width(res, cl.CHAOTIC),
             'nonperiodic_width': sum(_width(res, k) for k in
                                      (cl.CHAOTIC, cl.QUASI_PERIODIC, cl.UNRESOLVED)),
+            'undecided_width': _width(res, cl.UNDECIDED), 'undecided': res.undecided(),
             'elapsed_s': res.elapsed_s,
             'config': {k: v for k, v in res.config.items() if k != 'base_params'}}
 
@@ -47,8 +48,24 @@ def markdown(result: Dict[str, Any]) -> str:
                                                        key=lambda kv: -kv[1])[:8])
         lines.append(f"| {k} | {v['points']} | {cls} | {v['chaotic_width']:.3f} | "
                      f"{v['elapsed_s']:.1f} |")
+    lines += _undecided_lines(result['sweep_summary'])
     lines += ['', '## Figures', ''] + [f'- `{f}`' for f in result['figures']] + ['']
     return '\n'.join(lines)
+
+
+def _undecided_lines(summary: Dict[str, Any]) -> list:
+    """The sweep points left undecided, with their figures (none: no section)."""
+    rows = [(k, u) for k, v in summary.items() for u in v.get('undecided', [])]
+    if not rows:
+        return []
+    out = ['', '## Undecided sweep points', '',
+           '| Sweep | omega_h | Why | Exponent /period | se | Near return [tol] | Record |',
+           '|---|---|---|---|---|---|---|']
+    for k, u in rows:
+        out.append(f"| {k} | {u['omega_h']:.4f} | {u['reason']} | "
+                   f"{u['lyapunov_per_period']:+.4f} | {u['lyapunov_stderr']:.4f} | "
+                   f"{u['near_return_tolerances']:.3g} | {u['record_periods']} |")
+    return out
 
 
 def _json_default(o: Any) -> Any:

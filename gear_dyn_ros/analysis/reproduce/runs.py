@@ -6,11 +6,12 @@ from __future__ import annotations
 import json
 import os
 import time
-from typing import Any, Dict, List
+from typing import Any, Dict, List, Optional
 
 import numpy as np
 
 from ...model.params import GearParams
+from ..explore.decide import decide_result
 from ..explore.sweep import refine_exponents, SweepResult, sweep
 from ..plots import figures
 from ..run.analyze import analyze_direct, public
@@ -30,6 +31,11 @@ def _sweep(base: GearParams, values: np.ndarray, s: Settings, progress: bool,
     if progress:
         print(f'[reproduce]   exponent refined over {s.refine_periods} periods at {n} '
               f'nonperiodic points', flush=True)
+    if s.decide:
+        decide_result(res, base, s.decide)
+        if progress:
+            print(f"[reproduce]   {res.config['decided']['undecided']} points undecided after "
+                  f'up to {s.decide} doublings', flush=True)
     return res
 
 
@@ -85,9 +91,10 @@ def _sweep_figures(sweeps: Sweeps, fig_dir: str) -> List[str]:
     ]
 
 
-def _run_points(base: GearParams, s: Settings, progress: bool, fig_dir: str,
-                data_dir: str, figs: List[str]) -> Points:
-    """The single-point runs of :data:`POINTS`, each with its figure and JSON report."""
+def _run_points(base: GearParams, s: Settings, progress: bool, fig_dir: Optional[str] = None,
+                data_dir: Optional[str] = None, figs: Optional[List[str]] = None) -> Points:
+    """The single-point runs of :data:`POINTS`, each with its figure and JSON report (none
+    without ``fig_dir``: the scorecard alone)."""
     points: Points = {}
     for key, label, changes, paper in POINTS:
         if progress:
@@ -96,11 +103,25 @@ def _run_points(base: GearParams, s: Settings, progress: bool, fig_dir: str,
                              transient_periods=s.point_transient,
                              lyapunov_periods=s.lyapunov_periods)
         points[key] = rep
+        if fig_dir is None or data_dir is None or figs is None:
+            continue
         figs.append(figures.response_figure(rep, os.path.join(fig_dir, f'{key}_response.png'),
                                             f'Fig. {int(key[3:])}: {label} (paper: {paper})'))
         with open(os.path.join(data_dir, f'{key}_analysis.json'), 'w', encoding='utf-8') as f:
             json.dump(public(rep), f, indent=1, default=_json_default)
     return points
+
+
+def scorecard(reading: Dict[str, Any], settings: Settings = FULL,
+              progress: bool = False) -> List[dict]:
+    """The claims rows of one reading of the printed equations (no figures, no files).
+
+    The runs and checks are those of :func:`reproduce`, so the default reading's rows are
+    its rows.
+    """
+    base = GearParams().with_changes(**PAPER_BASE, **reading)
+    sweeps = _run_sweeps(base, settings, progress)
+    return evaluate(sweeps, _run_points(base, settings, progress))
 
 
 def reproduce(out_dir: str = 'reproduction', settings: Settings = FULL,

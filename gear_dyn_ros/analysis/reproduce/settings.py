@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Dict, Optional, Tuple
 
+from ...dynamics.classify import DECIDE_BUDGET
 from ..explore.sweep_result import SweepResult
 
 Sweeps = Dict[str, SweepResult]
@@ -24,6 +25,7 @@ class Settings:
     lyapunov_periods: int = 1000        # renormalisation intervals of a single-point exponent
     zoom_step: Optional[float] = None   # finer step for Figs 2(b), 2(c); None = reuse 2(a)
     refine_periods: int = 400           # exponent of every nonperiodic sweep point, rerun
+    decide: int = DECIDE_BUDGET         # record doublings of a sweep point that cannot decide
 
 
 FULL = Settings()

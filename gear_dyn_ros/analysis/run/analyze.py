@@ -34,7 +34,8 @@ from ...dynamics import poincare as pc
 from ...dynamics.lyapunov import gear_exponent
 from ...dynamics.spectrum import amplitude_spectrum, find_lines, Spectrum, spectral_period_check
 from .segments import (_classification, _section, _spectrum_periods, contact_counts,
-                       DEFAULT_TRANSIENT, report_head, segment_bounds, window_start)
+                       decide_exponent, DEFAULT_TRANSIENT, report_head, segment_bounds,
+                       window_start)
 from .segments import IMPACT_KINDS  # noqa: F401 (re-exported)
 
 
@@ -271,8 +272,13 @@ def _response_si(win: RunArrays) -> dict:
 def analyze_arrays(run: RunArrays, transient_periods: int = DEFAULT_TRANSIENT,
                    lyapunov_periods: int = 1000, lyapunov_discard: int = 50,
                    n_max: int = pc.N_MAX, rtol: float = pc.RTOL, atol: float = pc.ATOL,
-                   max_ratio: float = 4.0) -> Dict[str, Any]:
-    """Analyse one constant-parameter segment; returns the JSON-ready report plus ``_plot``."""
+                   max_ratio: float = 4.0, decide: int = 0) -> Dict[str, Any]:
+    """Analyse one constant-parameter segment; returns the JSON-ready report plus ``_plot``.
+
+    ``decide`` > 0: an exponent that keeps the run from deciding is rerun over 2x, 4x, ...
+    the periods (that many doublings); a run still ambiguous is 'undecided'
+    (segments.decide_exponent).
+    """
     params = run.params
     d = derive(params)
     b_c, w_n, period = d.b_c, d.omega_n, d.mesh_period
@@ -284,9 +290,14 @@ def analyze_arrays(run: RunArrays, transient_periods: int = DEFAULT_TRANSIENT,
     x = win.delta / b_c
     spec, spectral = _spectrum(w, x, section['period'], period, max_ratio, run.sample_rate)
     lyap = _exponent(w, params, lyapunov_periods, lyapunov_discard)
+    reruns = None
+    if decide and lyap is not None:     # no exponent asked for: the plain classification
+        lyap, reruns = decide_exponent(
+            section, lyap, lambda n: _exponent(w, params, n, lyapunov_discard),
+            lyapunov_periods, decide)
     imp = _impacts(win, w.periods, params.half_backlash)
     classification = _classification(section, lyap, spectral, imp['regime'],
-                                     rtol, atol, n_max)
+                                     rtol, atol, n_max, reruns)
     t_end = float(run.t[-1]) if run.t.size else run.t_start
     report = {
         **report_head(run.source, run.t_start, t_end, w.t0, transient_periods, w.periods,

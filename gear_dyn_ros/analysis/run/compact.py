@@ -41,7 +41,7 @@ from ...dynamics import poincare as pc
 from ...dynamics.lyapunov import gear_exponent
 from ...dynamics.spectrum import amplitude_spectrum, find_lines, Spectrum, spectral_period_check
 from .segments import (_classification, _section, _spectrum_periods, contact_counts,
-                       report_head, segment_bounds, window_start)
+                       decide_exponent, report_head, segment_bounds, window_start)
 
 REPLAY_TOLERANCE_BC = 1e-9      # replayed vs recorded section point, in b_c
 REPLAY_RATE = 1000.0            # [Hz] sample grid of the replay (only its state is used)
@@ -242,8 +242,9 @@ def _fold(seg: CompactRun, daq_rate: float) -> Dict[str, Any]:
 def analyze_compact(seg: CompactRun, transient_periods: int = 300,
                     lyapunov_periods: int = 1000, lyapunov_discard: int = 50,
                     n_max: int = pc.N_MAX, rtol: float = pc.RTOL, atol: float = pc.ATOL,
-                    max_ratio: float = 4.0) -> Dict[str, Any]:
-    """The report of one compact segment, with the keys of ``analyze.analyze_arrays``."""
+                    max_ratio: float = 4.0, decide: int = 0) -> Dict[str, Any]:
+    """The report of one compact segment, with the keys of ``analyze.analyze_arrays``
+    (``decide`` as there)."""
     params = seg.params
     d = derive(params)
     b_c, w_n, period = d.b_c, d.omega_n, d.mesh_period
@@ -258,7 +259,7 @@ def analyze_compact(seg: CompactRun, transient_periods: int = 300,
     V = seg.poincare_delta_dot[sel] / (b_c * w_n)
     section = _section(D, V, n_max, rtol, atol)
     spec, spectral = _spectrum(seg, t0, section['period'], whole, max_ratio, notes)
-    lyap, start = None, None
+    lyap, start, reruns = None, None, None
     if lyapunov_periods > 0 and D.size:
         t_sec = float(seg.poincare_t[sel][0])
         y0, err = replayed_state(seg, t_sec)
@@ -272,10 +273,15 @@ def analyze_compact(seg: CompactRun, transient_periods: int = 300,
         else:
             start['from'] = 'replay of the recorded parameter history (matches the section)'
         lyap = gear_exponent(params, y0, lyapunov_periods, lyapunov_discard)
+        if decide:                      # no exponent asked for: the plain classification
+            lyap, reruns = decide_exponent(
+                section, lyap, lambda n: gear_exponent(params, y0, n, lyapunov_discard),
+                lyapunov_periods, decide)
         lyap['start'] = start
     imp = _impacts(seg, t0, avail, params.half_backlash)
     spectral.setdefault('aliased', True)
-    classification = _classification(section, lyap, spectral, imp['regime'], rtol, atol, n_max)
+    classification = _classification(section, lyap, spectral, imp['regime'], rtol, atol, n_max,
+                                     reruns)
     force = seg.daq.get(SPECTRUM_SIGNAL)
     fsel = seg.daq_t >= t0
     report = {

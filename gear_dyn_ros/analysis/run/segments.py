@@ -12,7 +12,7 @@ same run give the same answer, without the two modules importing each other.
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -106,14 +106,55 @@ def contact_counts(kinds: np.ndarray, chans: np.ndarray,
     return counts, speeds, bearing
 
 
+def _near(section: dict) -> float:
+    """Smallest return residual over the period tolerance (``poincare.near_return``)."""
+    res = [r for r in section.get('residuals', []) if math.isfinite(r)]
+    tol = section.get('tolerance', math.nan)
+    return min(res) / tol if res and tol > 0 else math.inf
+
+
+def _figures(section: dict, lyap: Optional[dict]) -> Tuple[int, float, float, float, float]:
+    """(period, exponent, its error, spread ratio, near-miss return) of a report's evidence."""
+    lam = lyap['per_mesh_period'] if lyap else math.nan
+    err = lyap['per_mesh_period_stderr'] if lyap else math.nan
+    return (max(section['period'], 0), lam, err, section['spread_ratio_late_early'],
+            _near(section))
+
+
+def decide_exponent(section: dict, lyap: Optional[dict], rerun: Callable[[int], dict],
+                    periods: int, budget: int) -> Tuple[Optional[dict], int]:
+    """The exponent rerun over ``periods x 2**k`` (k = 1 .. budget) while it is what keeps the
+    run from deciding (an exponent near a band edge, or chaotic beside a period).
+
+    A recording's section is what it is: an ambiguity of the section alone (a near-miss
+    return, contracting points) is not rerun and leaves the run undecided.
+    """
+    rounds = 0
+    for k in range(1, int(budget) + 1):
+        if lyap is None or cl.ambiguity(*_figures(section, lyap)) not in (
+                cl.AMBIG_EXPONENT, cl.AMBIG_CONTRADICTION):
+            break
+        lyap, rounds = rerun(int(periods) * 2 ** k), k
+    return lyap, rounds
+
+
 def _classification(section: dict, lyap: Optional[dict], spectral: dict, regime: str,
-                    rtol: float, atol: float, n_max: int) -> dict:
-    """The motion label and the evidence for it (``classify.motion``)."""
+                    rtol: float, atol: float, n_max: int,
+                    decided: Optional[int] = None) -> dict:
+    """The motion label and the evidence for it (``classify.motion``).
+
+    ``decided``: the exponent reruns :func:`decide_exponent` made; given, the label is
+    ``classify.decided_motion`` (possibly 'undecided') and a ``decision`` entry says why.
+    """
     n = section['period']
     lam = lyap['per_mesh_period'] if lyap else math.nan
     err = lyap['per_mesh_period_stderr'] if lyap else math.nan
-    label = cl.long_label(cl.motion(max(n, 0), lam, err, section['spread_ratio_late_early']))
-    return {
+    figs = _figures(section, lyap)
+    if decided is None:
+        label = cl.long_label(cl.motion(max(n, 0), lam, err, section['spread_ratio_late_early']))
+    else:
+        label = cl.long_label(cl.decided_motion(*figs))
+    out = {
         'motion': label, 'period_n': n if n > 0 else None,
         'consistent_with_spectrum': cl.spectrum_consistency(
             n, spectral['check'], spectral['aliased'], cl.is_chaotic_exponent(lam, err)),
@@ -121,6 +162,13 @@ def _classification(section: dict, lyap: Optional[dict], spectral: dict, regime:
         'impact_regime': regime,
         'thresholds': cl.thresholds(rtol, atol, n_max),
     }
+    if decided is not None:
+        reason = cl.ambiguity(*figs)
+        out['decision'] = {'decided': label != cl.UNDECIDED, 'reason': cl.AMBIGUITY[reason],
+                           'exponent_reruns': int(decided),
+                           'lyapunov_intervals': lyap['intervals'] if lyap else 0,
+                           'near_return_tolerances': figs[4]}
+    return out
 
 
 def report_head(source: str, t_start: float, t_end: float, t0: float, transient_periods: int,
