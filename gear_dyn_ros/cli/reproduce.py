@@ -39,13 +39,12 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _readings(args: argparse.Namespace, s) -> int:
+def _readings(args: argparse.Namespace, s, chosen) -> int:
     """``--readings``: the table on stdout, readings.md/json in --out."""
     import json
     import time
     from ..analysis.reproduce import readings as rd
     from ..analysis.reproduce.report import _json_default
-    chosen = rd.parse_readings(args.readings)
     client = cluster = None
     if args.scheduler or args.workers:
         from ..analysis.explore.tiles import (close_quietly, connect, quiet_client_logs,
@@ -59,7 +58,8 @@ def _readings(args: argparse.Namespace, s) -> int:
     def done(card: dict) -> None:
         if not args.no_progress:
             print(f"[reproduce] reading {rd.reading_text(card['reading'])}: "
-                  f"{card['elapsed_s']:.0f} s", file=sys.stderr, flush=True)
+                  f"{card['elapsed_s']:.0f} s ({card['cpu_s']:.0f} s CPU)", file=sys.stderr,
+                  flush=True)
 
     t0 = time.monotonic()
     try:
@@ -86,9 +86,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     s = settings_for(args.quick, step=args.step, transient=args.transient, record=args.record,
                      decide=args.decide)
+    chosen = None
+    if args.readings is not None:           # a bad selection: refused before any work
+        from ..analysis.reproduce.readings import parse_readings
+        chosen = parse_readings(args.readings)
     writable_dir(args.out)
-    if args.readings is not None:
-        return _readings(args, s)
+    if chosen is not None:
+        return _readings(args, s, chosen)
     result = reproduce(args.out, s, progress=not args.no_progress)
     for r in result['claims']:
         print(f"[{r['agree']:>3}] Fig. {r['figure']}: {r['paper']} -- model: {r['model']}")

@@ -67,6 +67,9 @@ def test_a_run_still_settling_is_undecided_not_unresolved():
     assert c['decision']['reason'] in (cl.AMBIGUITY[cl.AMBIG_SETTLING],
                                        cl.AMBIGUITY[cl.AMBIG_NEAR_PERIOD])
     assert rep['_plot']['label'] == cl.UNDECIDED
+    from gear_dyn_ros.analysis.plots import figures
+    assert c['decision']['reason'] in figures._headline(rep, 'settling')
+    figures.plt.close(figures.draw_response(rep, 'settling'))
 
 
 def test_a_periodic_run_decides_at_once():

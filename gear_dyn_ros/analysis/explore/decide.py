@@ -17,7 +17,7 @@ lanes and any tiling on Dask.
 
 from __future__ import annotations
 
-from typing import Dict, List, Optional
+from typing import Dict, Optional
 
 import numpy as np
 
@@ -25,12 +25,7 @@ from ...model import lanes
 from ...dynamics import classify as cl
 from ...dynamics import poincare as pc
 from .points import Plan, run_points, STATUS_OK
-
-DECISION_FIELDS = ('dec_period', 'dec_lyap', 'dec_ratio', 'dec_near', 'dec_rounds',
-                   'dec_reason', 'dec_status', 'dec_periods')
-"""Per point: period, exponent and error (per mesh period), spread ratio, near-miss return
-(residual / tolerance), extra rounds run, ambiguity left (classify.AMBIGUITY, 0 = decided),
-status, and the mesh periods of the record the figures come from."""
+from .sweep_result import decided_labels, DECISION_FIELDS, undecided_figures  # noqa: F401
 
 
 def evidence(d: np.ndarray, v: np.ndarray, count: np.ndarray) -> tuple:
@@ -93,35 +88,6 @@ def decide_points(tables, spp: int, periods: int, state_end: np.ndarray, d: np.n
         dec['dec_periods'][todo] = length
         dec['dec_reason'][todo] = reasons(per, out.lyap, rat, nr, out.status)
     return dec
-
-
-def decided_labels(dec: Dict[str, np.ndarray]) -> List[str]:
-    """The class of every point of a decision: its motion, or 'undecided'."""
-    out = []
-    for i in range(dec['dec_period'].size):
-        if int(dec['dec_reason'][i]) != cl.DECIDED:
-            out.append(cl.UNDECIDED)
-            continue
-        out.append(cl.motion(int(dec['dec_period'][i]), float(dec['dec_lyap'][i, 0]),
-                             float(dec['dec_lyap'][i, 1]), float(dec['dec_ratio'][i]),
-                             int(dec['dec_status'][i])))
-    return out
-
-
-def undecided_figures(dec: Dict[str, np.ndarray], values: np.ndarray,
-                      name: str = 'value') -> List[dict]:
-    """One record per undecided point: where, why, and the last round's figures."""
-    rows = []
-    for i in np.nonzero(dec['dec_reason'] != cl.DECIDED)[0]:
-        rows.append({name: float(values[i]), 'reason': cl.AMBIGUITY[int(dec['dec_reason'][i])],
-                     'lyapunov_per_period': float(dec['dec_lyap'][i, 0]),
-                     'lyapunov_stderr': float(dec['dec_lyap'][i, 1]),
-                     'period_n': int(dec['dec_period'][i]),
-                     'near_return_tolerances': float(dec['dec_near'][i]),
-                     'spread_ratio': float(dec['dec_ratio'][i]),
-                     'rounds': int(dec['dec_rounds'][i]),
-                     'record_periods': int(dec['dec_periods'][i])})
-    return rows
 
 
 def decide_result(res, base, budget: int = cl.DECIDE_BUDGET, periods: Optional[int] = None,

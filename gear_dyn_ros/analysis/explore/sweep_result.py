@@ -15,6 +15,7 @@ import numpy as np
 
 from ...model.layout import N_STATE
 from ...dynamics import poincare as pc
+from ...dynamics import classify as cl
 from ...dynamics.classify import label_points, spread_ratio
 
 STATUS_OK = 0
@@ -45,7 +46,6 @@ class SweepResult:
     def labels(self) -> List[str]:
         """Class per point: the decided ones (and 'undecided') where the sweep was decided."""
         if self.decision is not None:
-            from .decide import decided_labels
             return decided_labels(self.decision)
         return label_points(self.period, self.lyap, self.status, self.spread_ratio)
 
@@ -53,7 +53,6 @@ class SweepResult:
         """The undecided points with their figures (none if the sweep was not decided)."""
         if self.decision is None:
             return []
-        from .decide import undecided_figures
         return undecided_figures(self.decision, self.values, self.name)
 
     @property
@@ -97,12 +96,16 @@ class SweepResult:
                    state_end=(z['state_end'] if 'state_end' in z.files and z['state_end'].size
                               else None),
                    config=json.loads(str(z['config'])),
-                   decision=({k: z[k] for k in _DECISION_KEYS} if 'dec_reason' in z.files
+                   decision=({k: z[k] for k in DECISION_FIELDS} if 'dec_reason' in z.files
                              else None))
 
 
-_DECISION_KEYS = ('dec_period', 'dec_lyap', 'dec_ratio', 'dec_near', 'dec_rounds',
-                  'dec_reason', 'dec_status', 'dec_periods')   # decide.DECISION_FIELDS
+DECISION_FIELDS = ('dec_period', 'dec_lyap', 'dec_ratio', 'dec_near', 'dec_rounds',
+                   'dec_reason', 'dec_status', 'dec_periods')
+"""The arrays of a decided sweep (explore/decide.py), per point: period, exponent and error
+(per mesh period), spread ratio, near-miss return (residual / tolerance), extra rounds run,
+ambiguity left (classify.AMBIGUITY, 0 = decided), status, and the mesh periods of the record
+the figures come from."""
 DECISION_CSV_HEAD = (',decided_period_n,decided_lyapunov_per_period,decided_lyapunov_stderr,'
                      'near_return_tolerances,extra_rounds,record_periods,ambiguity')
 
@@ -113,3 +116,32 @@ def _decision_cells(dec: Dict[str, np.ndarray], i: int) -> str:
             f"{float(dec['dec_lyap'][i, 1])!r},{float(dec['dec_near'][i])!r},"
             f"{int(dec['dec_rounds'][i])},{int(dec['dec_periods'][i])},"
             f"{int(dec['dec_reason'][i])}")
+
+
+def decided_labels(dec: Dict[str, np.ndarray]) -> List[str]:
+    """The class of every point of a decision: its motion, or 'undecided'."""
+    out = []
+    for i in range(dec['dec_period'].size):
+        if int(dec['dec_reason'][i]) != cl.DECIDED:
+            out.append(cl.UNDECIDED)
+            continue
+        out.append(cl.motion(int(dec['dec_period'][i]), float(dec['dec_lyap'][i, 0]),
+                             float(dec['dec_lyap'][i, 1]), float(dec['dec_ratio'][i]),
+                             int(dec['dec_status'][i])))
+    return out
+
+
+def undecided_figures(dec: Dict[str, np.ndarray], values: np.ndarray,
+                      name: str = 'value') -> List[dict]:
+    """One record per undecided point: where, why, and the last round's figures."""
+    rows = []
+    for i in np.nonzero(dec['dec_reason'] != cl.DECIDED)[0]:
+        rows.append({name: float(values[i]), 'reason': cl.AMBIGUITY[int(dec['dec_reason'][i])],
+                     'lyapunov_per_period': float(dec['dec_lyap'][i, 0]),
+                     'lyapunov_stderr': float(dec['dec_lyap'][i, 1]),
+                     'period_n': int(dec['dec_period'][i]),
+                     'near_return_tolerances': float(dec['dec_near'][i]),
+                     'spread_ratio': float(dec['dec_ratio'][i]),
+                     'rounds': int(dec['dec_rounds'][i]),
+                     'record_periods': int(dec['dec_periods'][i])})
+    return rows

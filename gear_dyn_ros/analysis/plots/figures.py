@@ -165,6 +165,8 @@ def _headline(report: Dict[str, Any], title: Optional[str]) -> str:
     motion = c['motion']
     if c['period_n'] is not None:
         motion += f' (Poincare section; {spectral})'
+    if not c.get('decision', {}).get('decided', True):
+        motion += f" ({c['decision']['reason']})"
     lam = c['lyapunov_per_mesh_period']
     lines = [title or '',
              f"$\\omega_h$ = {report['parameters']['omega_h']:g}: {motion}",

@@ -89,14 +89,16 @@ def reading_text(r: Reading) -> str:
 
 def reading_claims(reading: Reading, settings: Settings, threads: Optional[int] = None
                    ) -> Dict[str, Any]:
-    """The scorecard of one reading: {'reading', 'claims', 'elapsed_s'} (a Dask task)."""
+    """The scorecard of one reading: {'reading', 'claims', 'elapsed_s', 'cpu_s'} (a Dask
+    task; ``cpu_s`` is this process' CPU time, every thread counted)."""
     if threads:
         import numba as nb
         nb.set_num_threads(int(threads))
     from .runs import scorecard
-    t0 = time.monotonic()
+    t0, c0 = time.monotonic(), time.process_time()
     claims = scorecard(reading, settings)
-    return {'reading': dict(reading), 'claims': claims, 'elapsed_s': time.monotonic() - t0}
+    return {'reading': dict(reading), 'claims': claims, 'elapsed_s': time.monotonic() - t0,
+            'cpu_s': time.process_time() - c0}
 
 
 def scorecards(readings: Sequence[Reading], settings: Settings, client=None,
