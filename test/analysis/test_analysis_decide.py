@@ -24,6 +24,7 @@ BASE = GearParams().with_changes(**PAPER_BASE)
 STRIP = np.round(1.55 + 0.025 * np.arange(15), 10)
 KW = dict(transient_periods=300, record_periods=100, mode='fresh', lyapunov=True)
 FIELDS = ('d', 'v', 'count', 'status', 'lyap', 'state_end')
+pytestmark = pytest.mark.slow   # a Dask cluster and four decided sweeps of the strip
 
 
 def _same(a: SweepResult, b: SweepResult) -> None:
