@@ -16,6 +16,7 @@ from gear_dyn_ros.model.errors import ParameterError
 # Coarse enough for a test; every sweep and single run of the scorecard still runs.
 TINY = Settings(step=0.15, transient=60, record=24, point_periods=200, point_transient=100,
                 lyapunov_periods=60, refine_periods=60, decide=1)
+pytestmark = pytest.mark.slow   # a plain reproduce and three scorecards, one on Dask
 IN_CONTACT = {**rd.default_reading(), 'mesh_damping': 'in_contact'}
 
 
