@@ -11,9 +11,8 @@ import numpy as np
 import pytest
 
 from gear_dyn_ros.dynamics import classify as cl
-from gear_dyn_ros.analysis.explore.decide import (DECISION_FIELDS, decide_result, evidence,
-                                                  reasons)
-from gear_dyn_ros.analysis.explore.sweep import sweep
+from gear_dyn_ros.analysis.explore.decide import DECISION_FIELDS, evidence, reasons
+from gear_dyn_ros.analysis.explore.sweep import decide_result, sweep
 from gear_dyn_ros.analysis.explore.sweep_dask import sweep_on_dask
 from gear_dyn_ros.analysis.explore.sweep_result import SweepResult
 from gear_dyn_ros.analysis.explore.tiles import close_quietly, connect

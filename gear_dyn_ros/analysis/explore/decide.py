@@ -17,7 +17,7 @@ lanes and any tiling on Dask.
 
 from __future__ import annotations
 
-from typing import Dict, Optional
+from typing import Dict
 
 import numpy as np
 
@@ -88,28 +88,3 @@ def decide_points(tables, spp: int, periods: int, state_end: np.ndarray, d: np.n
         dec['dec_periods'][todo] = length
         dec['dec_reason'][todo] = reasons(per, out.lyap, rat, nr, out.status)
     return dec
-
-
-def decide_result(res, base, budget: int = cl.DECIDE_BUDGET, periods: Optional[int] = None,
-                  parallel: bool = True) -> None:
-    """Decide the points of a finished SweepResult (``res.decision``, in place).
-
-    ``periods`` is the length of the record behind ``res.lyap`` (default: the sweep's record,
-    or the refined exponent's length where refine_exponents ran).
-    """
-    from .errors import ExploreError
-    from .sweep import _tables, point_params
-    if res.lyap is None or res.state_end is None:
-        raise ExploreError('deciding needs a sweep with exponents (lyapunov) and final states')
-    cfg = res.config
-    if periods is None:
-        refined = cfg.get('refined_exponents', {}).get('periods', 0)
-        periods = max(int(cfg.get('record_periods', res.d.shape[1] - 3)), int(refined))
-    plist = [point_params(base, res.name, float(x)) for x in res.values]
-    tables = _tables(plist)
-    res.decision = decide_points(tables, base.steps_per_period, periods, res.state_end,
-                                 res.d, res.v, res.count, res.lyap, res.status, budget,
-                                 float(cfg.get('d0', 1.0e-8)), float(cfg.get('limit', 1.0e3)),
-                                 lanes.advance_parallel if parallel else lanes.advance)
-    cfg['decided'] = {'budget': int(budget), 'periods': int(periods),
-                      'undecided': int(np.sum(res.decision['dec_reason'] != cl.DECIDED))}

@@ -117,6 +117,29 @@ def refine_exponents(res: SweepResult, base: GearParams, periods: int = 600,
     return int(which.size)
 
 
+def decide_result(res: SweepResult, base: GearParams, budget: int = 3,
+                  periods: Optional[int] = None, parallel: bool = True) -> None:
+    """decide.decide_points of every point of a finished sweep (``res.decision``, in place).
+
+    ``periods``: the length of the record behind ``res.lyap`` (default: the sweep's record,
+    or the refined exponent's where refine_exponents ran).
+    """
+    from .decide import decide_points
+    cfg = res.config
+    if res.lyap is None or res.state_end is None:
+        raise ExploreError('deciding needs a sweep with exponents (lyapunov) and final states')
+    if periods is None:
+        periods = max(int(cfg.get('record_periods', res.d.shape[1] - 3)),
+                      int(cfg.get('refined_exponents', {}).get('periods', 0)))
+    tab = _tables([point_params(base, res.name, float(x)) for x in res.values])
+    res.decision = decide_points(tab, base.steps_per_period, periods, res.state_end, res.d,
+                                 res.v, res.count, res.lyap, res.status, budget,
+                                 float(cfg.get('d0', DEFAULT_D0)), float(cfg.get('limit', 1e3)),
+                                 lanes.advance_parallel if parallel else lanes.advance)
+    cfg['decided'] = {'budget': int(budget), 'periods': int(periods),
+                      'undecided': len(res.undecided())}
+
+
 # -- driver -----------------------------------------------------------------------------------
 
 def point_params(base: GearParams, name: str, value: float) -> GearParams:

@@ -11,8 +11,7 @@ from typing import Any, Dict, List, Optional
 import numpy as np
 
 from ...model.params import GearParams
-from ..explore.decide import decide_result
-from ..explore.sweep import refine_exponents, SweepResult, sweep
+from ..explore.sweep import decide_result, refine_exponents, SweepResult, sweep
 from ..plots import figures
 from ..run.analyze import analyze_direct, public
 from .claims import evaluate
