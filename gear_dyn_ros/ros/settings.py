@@ -7,12 +7,13 @@ declarations, validation and docs come from one table (see model/spec.py).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, List
 
 from .. import contract
 from ..model import GearParams, pinion_torque, spec
 from ..model.spec import param
 from ..recording.writer import COMPRESSIONS
+from ..sensors import housing
 
 DEFAULT_TORQUE = pinion_torque(GearParams())
 # Relative tolerance of "consistent" between pinion_torque and f_m (a round trip is ~1e-16).
@@ -23,6 +24,10 @@ TORQUE_RTOL = 1e-9
 MAX_BLOCK_POINTS = 200_000
 # Largest sample_rate / live_rate: the live anti-alias cascade has one stage per factor 2.
 MAX_LIVE_RATIO = 4096
+# Accelerometer noise floor: PCB Piezotronics 352C33 (100 mV/g ICP) datasheet, broadband
+# resolution 0.00015 g rms over 1 Hz - 10 kHz, i.e. 1.47e-3 m/s^2 / sqrt(1e4 Hz).
+ACCEL_NOISE_DENSITY = 1.5e-5
+MODE_COUNTS = (1, 2, 3, 4, 5, 6)
 
 
 @dataclass(frozen=True)
@@ -80,9 +85,12 @@ class NodeSettings:
     accel_sensitivity: float = param(0.1 / 9.80665, 'V/(m/s^2)', 'accelerometer sensitivity '
                                      '(100 mV/g IEPE)', lo=1.0e-9, hi=1.0e3, lo_open=True,
                                      read_only=True)
-    accel_noise_density: float = param(0.0, '(m/s^2)/sqrt(Hz)', 'accelerometer noise floor '
-                                       '(white, input-referred, seeded); 0 = off', lo=0.0,
-                                       hi=1.0e6, read_only=True)
+    accel_noise_density: float = param(ACCEL_NOISE_DENSITY, '(m/s^2)/sqrt(Hz)',
+                                       'accelerometer noise floor (white, input-referred, '
+                                       'seeded by noise_seed): the default is a 100 mV/g ICP '
+                                       "sensor's broadband resolution (docs/explanation/"
+                                       'housing.md); 0 = off', lo=0.0, hi=1.0e6,
+                                       read_only=True)
     accel_bandwidth_hz: float = param(0.0, 'Hz', 'accelerometer mounted resonance (second-order '
                                       'low-pass); 0 = ideal', lo=0.0, hi=1.0e7, read_only=True,
                                       note='below half the fine grid rate')
@@ -91,6 +99,22 @@ class NodeSettings:
                                  lo=1.0e-3, hi=10.0, read_only=True)
     accel_full_scale_v: float = param(0.0, 'V', 'accelerometer amplifier clipping level; 0 = '
                                       'never clips', lo=0.0, hi=1.0e3, read_only=True)
+    housing_transfer: bool = param(True, '', 'accelerometer channels of ~/daq measure the '
+                                   'housing: the bearing reaction forces through the housing '
+                                   'modes below (docs/explanation/housing.md); false = the '
+                                   "bodies' accelerations on their bearings", read_only=True)
+    housing_mode_frequencies: List[float] = param(
+        list(housing.DEFAULT_FREQUENCIES_HZ), 'Hz', 'natural frequencies of the housing modes '
+        'every accelerometer sees', lo=1.0, hi=1.0e7, read_only=True, lengths=MODE_COUNTS,
+        note='below half the fine grid rate; as many as housing_mode_damping and '
+             'housing_mode_gains')
+    housing_mode_damping: List[float] = param(
+        list(housing.DEFAULT_DAMPING), '1', 'damping ratios of the housing modes', lo=1.0e-4,
+        hi=0.99, read_only=True, lengths=MODE_COUNTS)
+    housing_mode_gains: List[float] = param(
+        list(housing.DEFAULT_GAINS), '(m/s^2)/N', 'housing mode gains: housing acceleration '
+        'per reaction force far above the mode (the reciprocal modal mass)', lo=-1.0e3,
+        hi=1.0e3, read_only=True, lengths=MODE_COUNTS)
     force_sensitivity: float = param(1.0e-3, 'V/N', 'mesh force channel sensitivity',
                                      lo=1.0e-12, hi=1.0e3, read_only=True)
     force_noise_density: float = param(0.0, 'N/sqrt(Hz)', 'mesh force channel noise floor; 0 = '
@@ -158,6 +182,13 @@ def _check_rates(s: NodeSettings) -> None:
         if getattr(s, key) >= s.fine_rate / 2:
             raise ValueError(f'{key}: must be below half the fine grid rate '
                              f'{s.fine_rate / 2:g} Hz')
+    n = len(s.housing_mode_frequencies)
+    if len(s.housing_mode_damping) != n or len(s.housing_mode_gains) != n:
+        raise ValueError('housing_mode_damping: housing_mode_frequencies, housing_mode_damping '
+                         'and housing_mode_gains need the same length')
+    if max(s.housing_mode_frequencies) >= s.fine_rate / 2:
+        raise ValueError(f'housing_mode_frequencies: must be below half the fine grid rate '
+                         f'{s.fine_rate / 2:g} Hz')
     check_prefix(s.frame_prefix)
 
 

@@ -292,9 +292,13 @@ def _equalized_error_db(taps: np.ndarray, width_s: float, rate: float,
     return float(np.max(np.abs(20.0 * np.log10(np.abs(h * np.sinc(f * width_s))))))
 
 
-def channel_inputs(samples, channels: Sequence[ChannelSpec]) -> np.ndarray:
+def channel_inputs(samples, channels: Sequence[ChannelSpec],
+                   housing: Optional[np.ndarray] = None) -> np.ndarray:
     """The (n, C) inputs of the default channels from a ``model.Samples``: the mesh force,
-    and the bearing-housing accelerations or, for ``integrated_input``, their velocities."""
+    and the accelerations or, for ``integrated_input``, the velocities of the bearing axes:
+    the bodies' own (``Samples.vel``, ``Samples.acc``), or, given ``housing`` (n, 6), the
+    housing velocities of the transfer path (sensors/housing.py)."""
+    vel = samples.vel if housing is None else housing
     cols = []
     for spec in channels:
         name = spec.name
@@ -306,5 +310,11 @@ def channel_inputs(samples, channels: Sequence[ChannelSpec]) -> np.ndarray:
             raise ValueError(f'no model signal for channel {name!r}; known: mesh_force, '
                              f'pinion_accel_x .. gear_accel_z')
         j = 3 * (body == 'gear') + 'xyz'.index(axis)
-        cols.append(samples.vel[:, j] if spec.integrated_input else samples.acc[:, j])
+        if spec.integrated_input:
+            cols.append(vel[:, j])
+        elif housing is None:
+            cols.append(samples.acc[:, j])
+        else:
+            raise ValueError(f'{name}: the housing path gives velocities; the channel needs '
+                             'integrated_input')
     return np.column_stack(cols)

@@ -24,6 +24,7 @@ from ... import contract
 from ...model import Chunk, GearParams, KIND_NAMES, Samples, Simulator
 from ...model.shafts import TACHO_KINDS
 from ...sensors.daq import ChannelSpec, channel_inputs, Daq, DaqConfig
+from ...sensors.housing import HousingModes, HousingPath, support_coefficients
 from ...sensors.live import LIVE_CHANNELS, LiveStreams
 from ..encoders import cloud, frames, messages
 from ..foxglove.spectrum import SpectrumStream
@@ -51,6 +52,24 @@ def daq_config(cfg: NodeSettings) -> DaqConfig:
                      channels=acc + (force,))
 
 
+def housing_path(cfg: NodeSettings) -> Optional[HousingPath]:
+    """The housing transfer path of the node settings, None when ``housing_transfer`` is off."""
+    if not cfg.housing_transfer:
+        return None
+    modes = HousingModes(tuple(cfg.housing_mode_frequencies), tuple(cfg.housing_mode_damping),
+                         tuple(cfg.housing_mode_gains))
+    return HousingPath(modes, cfg.fine_rate)
+
+
+def daq_inputs(samples: Samples, config: DaqConfig, path: Optional[HousingPath],
+               sim: Simulator) -> np.ndarray:
+    """The DAQ's fine-grid inputs: through the housing path when there is one."""
+    if path is None:
+        return channel_inputs(samples, config.channels)
+    hv = path.push(samples.disp, samples.vel, *support_coefficients(sim.params, sim.derived))
+    return channel_inputs(samples, config.channels, hv)
+
+
 def daq_fields(config: DaqConfig) -> Tuple[Tuple[str, str], ...]:
     """(name, unit) of the ~/daq cloud's channel fields: one synchronous record per sample."""
     return tuple((c.name, c.unit) for c in config.channels)
@@ -65,9 +84,10 @@ def warm_up(cfg: Optional[NodeSettings] = None) -> None:
     """Load (or compile, first run after a build) the numba kernels (model, DAQ and live
     filters) before pacing starts and before the services answer."""
     cfg = cfg or NodeSettings()
-    chunk = Simulator(GearParams(), sample_rate=cfg.fine_rate).advance(2e-4)
+    sim = Simulator(GearParams(), sample_rate=cfg.fine_rate)
+    chunk = sim.advance(2e-4)
     Daq(daq_config(cfg)).push(float(chunk.samples.t[0]),
-                              channel_inputs(chunk.samples, daq_config(cfg).channels))
+                              daq_inputs(chunk.samples, daq_config(cfg), housing_path(cfg), sim))
     if cfg.live_rate > 0:
         stride = cfg.block_stride
         LiveStreams(cfg.sample_rate, cfg.live_rate).push(every(chunk.samples,
@@ -101,6 +121,8 @@ class ChunkPublisher:
         self.shafts = ShaftStream(sim, pair)     # ~/joint_states and tacho pulses
         self._daq_pristine = Daq(daq_config(cfg))
         self._daq = copy.deepcopy(self._daq_pristine)
+        self._housing_pristine = housing_path(cfg)
+        self._housing = copy.deepcopy(self._housing_pristine)
         self._live: Optional[LiveStreams] = None
         self._live_pristine: Optional[Tuple[Tuple[float, float], LiveStreams]] = None
         self.new_live()
@@ -133,6 +155,7 @@ class ChunkPublisher:
         """Fresh DAQ and live filters (copies of pristine ones: designing costs ~0.1 s, and a
         diverging set restarts them every chunk)."""
         self._daq = copy.deepcopy(self._daq_pristine)
+        self._housing = copy.deepcopy(self._housing_pristine)
         self.new_live()
         self.totals['daq_restarts'] += 1
 
@@ -199,8 +222,8 @@ class ChunkPublisher:
         out = None
         if len(fine):
             try:
-                out = self._daq.push(float(fine.t[0]), channel_inputs(fine,
-                                                                      self._daq.config.channels))
+                out = self._daq.push(float(fine.t[0]), daq_inputs(
+                    fine, self._daq.config, self._housing, self._sim))
             except ValueError as exc:
                 self._log.error(f'DAQ restarted: {exc}', throttle_duration_sec=WARN_THROTTLE_S)
                 self.restart_filters()
