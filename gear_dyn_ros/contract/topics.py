@@ -29,6 +29,10 @@ included, all stamped with the chunk's start time (complete stamp sequences, Exa
   SHAFT_JOINT_NAMES, position = shaft angle phi_total / z [rad] (unwrapped), velocity [rad/s].
 * ``~/pinion_accel``, ``~/gear_accel`` sensor_msgs/Imu at live_rate: linear_acceleration of the
   bearing housing [m/s^2]; orientation and angular velocity unknown (covariance[0] = -1).
+* ``~/vibration_levels`` sensor_msgs/JointState, one per levels_window of DAQ samples (stamped
+  at the window's last sample): name = '<sensor>/<level>' for each accelerometer channel and
+  level of sensors/levels.LEVELS (accel_rms, velocity_rms, peak, crest_factor, kurtosis,
+  envelope_rms), position = the values (SI), velocity and effort empty.
 * ``/clock`` rosgraph_msgs/Clock; ``/diagnostics`` diagnostic_msgs/DiagnosticArray (1 Hz
   wall; event rates by kind, regime, totals); ``/tf_static`` tf2_msgs/TFMessage (sinks always,
   DDS when tf2_msgs is installed).
@@ -73,6 +77,8 @@ MAX_CLOCK_RATE = 1000.0         # [Hz]
 CHUNK_DEPTH = int(round(HISTORY_S / MIN_CHUNK_DURATION))        # 2000
 LIVE_DEPTH = int(round(HISTORY_S * MAX_LIVE_RATE))              # 6400
 CLOCK_DEPTH = int(round(HISTORY_S * MAX_CLOCK_RATE))            # 2000
+MIN_LEVELS_WINDOW = 0.05        # [s] shortest levels_window (ros/settings.py)
+LEVELS_DEPTH = int(round(HISTORY_S / MIN_LEVELS_WINDOW))        # 40
 
 # key -> (topic, type, qos).  QoS: (reliability, durability, history depth).
 TOPICS = {
@@ -92,6 +98,8 @@ TOPICS = {
     'clock': ('/clock', 'rosgraph_msgs/msg/Clock', ('reliable', 'volatile', CLOCK_DEPTH)),
     'diagnostics': ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray',
                     ('reliable', 'volatile', 10)),
+    'vibration_levels': ('~/vibration_levels', 'sensor_msgs/msg/JointState',
+                         ('reliable', 'volatile', LEVELS_DEPTH)),
 }
 # Derived data, same form: ~/spectrum, the housing-acceleration spectrum as rows of a
 # Float64MultiArray (ros/foxglove/spectrum.py), 4 per simulated second.  Its publisher is built

@@ -99,6 +99,12 @@ class NodeSettings:
                                  lo=1.0e-3, hi=10.0, read_only=True)
     accel_full_scale_v: float = param(0.0, 'V', 'accelerometer amplifier clipping level; 0 = '
                                       'never clips', lo=0.0, hi=1.0e3, read_only=True)
+    levels_window: float = param(0.5, 's', 'window of the ~/vibration_levels (RMS '
+                                 'acceleration, 10-1000 Hz RMS velocity, peak, crest factor, '
+                                 'kurtosis, envelope RMS per accelerometer channel, one '
+                                 'message per window of DAQ samples); 0 = off', lo=0.0,
+                                 hi=60.0, read_only=True,
+                                 note=f'0 or at least {contract.MIN_LEVELS_WINDOW:g} s')
     housing_transfer: bool = param(True, '', 'accelerometer channels of ~/daq measure the '
                                    'housing: the bearing reaction forces through the housing '
                                    'modes below (docs/explanation/housing.md); false = the '
@@ -182,6 +188,9 @@ def _check_rates(s: NodeSettings) -> None:
         if getattr(s, key) >= s.fine_rate / 2:
             raise ValueError(f'{key}: must be below half the fine grid rate '
                              f'{s.fine_rate / 2:g} Hz')
+    if 0.0 < s.levels_window < contract.MIN_LEVELS_WINDOW:
+        raise ValueError(f'levels_window: 0 (off) or at least {contract.MIN_LEVELS_WINDOW:g} s, '
+                         f'got {s.levels_window:g}')
     n = len(s.housing_mode_frequencies)
     if len(s.housing_mode_damping) != n or len(s.housing_mode_gains) != n:
         raise ValueError('housing_mode_damping: housing_mode_frequencies, housing_mode_damping '

@@ -1,4 +1,4 @@
-"""The NVH part of ``analyze`` (issue 11): order tracking, TSA, condition indicators, Campbell.
+"""The NVH part of ``analyze``: order tracking, TSA, condition indicators, Campbell, envelope.
 
 One function, :func:`nvh_analysis`, works on :class:`NvhInput` (a housing acceleration sampled
 uniformly, the two shaft angles at its sample times, omega_h at its sample times), which comes
@@ -8,7 +8,11 @@ recording (:func:`from_recording`: ``~/joint_states`` interpolated with its velo
 tracking (``orders.resample_to_angle``), the order spectrum, the time-synchronous average
 with its residual and difference signals and the indicators of ``condition.indicators``; for a
 run-up (omega_h varying by more than RUN_UP_SPAN) a waterfall and a Campbell PNG with the
-mesh orders marked (``campbell``).  docs/nvh.md has the definitions and choices.
+mesh orders marked (``campbell``); per bearing, the envelope analysis of its housing
+sensors (``envelope``: kurtogram band, squared-envelope spectrum, defect lines against the
+recorded ground truth) with its figure.  A recording is read from the anti-aliased ~/daq
+channels when it has them (the full-rate ~/samples body accelerations alias above 25.6 kHz
+and are not what a housing sensor measures).  docs/nvh.md has the definitions and choices.
 """
 
 from __future__ import annotations
@@ -16,14 +20,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 import os
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
 from ...model.derived import derive
 from ...model.params import GearParams
 from ...model.shafts import GEAR_TEETH, PINION_TEETH
-from . import campbell, condition, orders
+from . import campbell, condition, envelope, orders
 from ..errors import AnalysisError
 
 SHAFTS = (('pinion', PINION_TEETH, 256), ('gear', GEAR_TEETH, 1024))   # name, z, samples/rev
@@ -48,6 +52,8 @@ class NvhInput:
     source: str
     angle_source: str
     signal_name: str = SIGNAL
+    channels: Optional[Mapping[str, np.ndarray]] = None  # '<shaft>_accel_<axis>' at t
+    values: Optional[Mapping[str, Any]] = None          # the run's parameters (ground truth)
 
     @property
     def fs(self) -> float:
@@ -67,9 +73,12 @@ def from_direct(samples: Any, omega_h: np.ndarray, omega_n: float,
     """From concatenated Simulator samples and the omega_h held at each of them."""
     phi = phi_total_of(samples)
     pinion, gear = orders.shaft_angles(phi, PINION_TEETH, GEAR_TEETH)
-    return NvhInput(t=np.asarray(samples.t, float), signal=np.asarray(samples.acc[:, 0], float),
+    acc = np.asarray(samples.acc, float)
+    names = [f'{b}_accel_{a}' for b in ('pinion', 'gear') for a in 'xyz']
+    return NvhInput(t=np.asarray(samples.t, float), signal=acc[:, 0].copy(),
                     pinion_angle=pinion, gear_angle=gear, omega_h=np.asarray(omega_h, float),
-                    omega_n=omega_n, source=source, angle_source='simulator phi_total')
+                    omega_n=omega_n, source=source, angle_source='simulator phi_total',
+                    channels={n: acc[:, j] for j, n in enumerate(names)})
 
 
 def simulate(params: GearParams, duration: float, sample_rate: float = 51200.0,
@@ -173,28 +182,38 @@ def _knots(joints: Any, events: Any) -> Tuple[np.ndarray, np.ndarray, str]:
     return t[order], phi[order], ' + '.join(names)
 
 
+def _signals(run: Any, path: str) -> Tuple[np.ndarray, np.ndarray, str,
+                                          Dict[str, np.ndarray]]:
+    """(t, pinion x signal, its name, the accelerometer channels): the DAQ's when recorded,
+    else the block's body accelerations."""
+    from ...recording.reader import SAMPLES_TOPIC
+    daq = run.daq()
+    if 'pinion_accel_x' in daq.channels and len(daq) >= 2:
+        chans = {k: np.asarray(v, float) for k, v in daq.channels.items() if '_accel_' in k}
+        return (np.asarray(daq.t, float), chans['pinion_accel_x'],
+                SIGNAL + ' (~/daq pinion_accel_x)', chans)
+    if SAMPLES_TOPIC in run.topics and run.count(SAMPLES_TOPIC):
+        s = run.samples()
+        acc = np.asarray(s.accelerations, float)
+        names = [f'{b}_accel_{a}' for b in ('pinion', 'gear') for a in 'xyz']
+        chans = {n: acc[:, 1 + j] for j, n in enumerate(names)}
+        return (np.asarray(s.t, float), chans['pinion_accel_x'],
+                'pinion body acceleration x [m/s^2] (~/samples x1_ddot)', chans)
+    raise AnalysisError(f'{path}: neither the DAQ pinion_accel_x nor ~/samples recorded')
+
+
 def from_recording(path: str) -> NvhInput:
-    """From an MCAP run: the block's (else the DAQ's) pinion housing acceleration x; the shaft
+    """From an MCAP run: the DAQ's (else the block's) pinion acceleration x; the shaft
     angles from the exact ones recorded (~/joint_states, tacho pulses on ~/events) carried
     between them by omega_h from /parameter_events (:func:`phase_at`)."""
     from ... import contract
     from ...model.params_file import to_gear_params
-    from ...recording.reader import RunReader, SAMPLES_TOPIC
+    from ...recording.reader import RunReader
     node = '/' + contract.NODE_NAME
     with RunReader(path) as run:
         values = dict(run.parameters)
         changes = run.parameter_changes()
-        if SAMPLES_TOPIC in run.topics and run.count(SAMPLES_TOPIC):
-            s = run.samples()
-            t, x = np.asarray(s.t, float), np.asarray(s.accelerations[:, 1], float)
-            name = SIGNAL + ' (~/samples x1_ddot)'
-        else:
-            daq = run.daq()
-            if 'pinion_accel_x' not in daq.channels or len(daq) < 2:
-                raise AnalysisError(f'{path}: neither ~/samples nor the DAQ pinion_accel_x '
-                                    'recorded')
-            t, x = daq.t, daq.channels['pinion_accel_x'].astype(float)
-            name = SIGNAL + ' (~/daq pinion_accel_x)'
+        t, x, name, chans = _signals(run, path)
         joints = _joint_states(run, f'{node}/joint_states')
         events = run.events() if run.count(f'{node}/events') else None
     kt, kphi, how = _knots(joints, events)
@@ -205,6 +224,7 @@ def from_recording(path: str) -> NvhInput:
     omega_n = derive(params).omega_n
     keep = (t >= kt[0]) & (t <= kt[-1])
     t, x = t[keep], x[keep]
+    chans = {k: v[keep] for k, v in chans.items()}
     w_t = np.array([c_t for c_t, c in changes if 'omega_h' in c])
     w_v = np.array([float(c['omega_h']) for _, c in changes if 'omega_h' in c])
     phi = phase_at(t, kt, kphi, w_t, w_v, float(params.omega_h), omega_n)
@@ -212,7 +232,7 @@ def from_recording(path: str) -> NvhInput:
                     gear_angle=phi / GEAR_TEETH,
                     omega_h=_omega_h_at(t, float(params.omega_h), changes), omega_n=omega_n,
                     source=path, angle_source=how + ', carried by omega_h from '
-                    '/parameter_events', signal_name=name)
+                    '/parameter_events', signal_name=name, channels=chans, values=values)
 
 
 # -- the analysis -----------------------------------------------------------------------------
@@ -247,8 +267,8 @@ def _shaft(inp: NvhInput, angle: np.ndarray, teeth: int, spr: int, keep: np.ndar
     }
 
 
-def nvh_analysis(inp: NvhInput, out_dir: Optional[str] = None, stem: str = 'run'
-                 ) -> Dict[str, Any]:
+def nvh_analysis(inp: NvhInput, out_dir: Optional[str] = None, stem: str = 'run',
+                 envelope_band: Optional[Tuple[float, float]] = None) -> Dict[str, Any]:
     """The NVH report (JSON-ready apart from keys starting with '_'); PNGs into out_dir."""
     if inp.t.size < 16:
         raise AnalysisError('too few samples for an order analysis')
@@ -266,6 +286,7 @@ def nvh_analysis(inp: NvhInput, out_dir: Optional[str] = None, stem: str = 'run'
     }
     for (name, teeth, spr), angle in zip(SHAFTS, (inp.pinion_angle, inp.gear_angle)):
         report['shafts'][name] = _shaft(inp, angle, teeth, spr, keep)
+    report['envelope'] = _envelope(inp, keep, envelope_band, out_dir, stem)
     lo, hi = report['omega_h_min'], report['omega_h_max']
     if lo > 0 and hi / lo > RUN_UP_SPAN and inp.t.size >= WATERFALL_SEGMENT:
         report['run_up'] = _run_up(inp, fs, out_dir, stem)
@@ -286,6 +307,28 @@ def _run_up(inp: NvhInput, fs: float, out_dir: Optional[str], stem: str) -> Dict
         campbell.campbell_png(png, wf, lines, signal_label=inp.signal_name,
                               title=f'{stem}: housing acceleration against omega_h')
         out['campbell_png'] = os.path.basename(png)
+    return out
+
+
+def _envelope(inp: NvhInput, keep: np.ndarray, band: Optional[Tuple[float, float]],
+              out_dir: Optional[str], stem: str) -> Optional[Dict[str, Any]]:
+    """Envelope analysis per bearing on its own sensors (after the start-up transient)."""
+    if not inp.channels or int(keep.sum()) < 1024:
+        return None
+    t = inp.t[keep]
+    rates = envelope.shaft_rates(t, {'pinion': inp.pinion_angle[keep],
+                                     'gear': inp.gear_angle[keep]})
+    chans = {k: np.asarray(v)[keep] for k, v in inp.channels.items()}
+    rep, figs = envelope.diagnose(chans, inp.fs, rates, inp.values or {}, band)
+    out: Dict[str, Any] = {'bearings': rep, 'from_s': float(t[0]),
+                           'tolerance': envelope.TOLERANCE, 'detect_db': envelope.DETECT_DB}
+    if out_dir is not None and figs:
+        from ..plots.envelope_figure import envelope_png
+        png = os.path.join(out_dir, f'{stem}_envelope.png')
+        envelope_png(png, figs, rep, envelope.HARMONICS,
+                     title=f'{stem}: squared-envelope spectra of the housing sensors')
+        out['envelope_png'] = os.path.basename(png)
+        out['_figures'] = figs
     return out
 
 

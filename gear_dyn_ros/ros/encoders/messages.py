@@ -55,6 +55,24 @@ class JointStateEncoder(FixedEncoder):
         return self.split(batch)
 
 
+class NamedValuesEncoder(FixedEncoder):
+    """JointState as a dashboard vector: fixed names, the values in ``position``, velocity and
+    effort empty (PlotJuggler plots each by name, Foxglove by index)."""
+
+    def __init__(self, frame_id: str, names: Sequence[str]) -> None:
+        layout = Layout()
+        layout.header(frame_id)
+        layout.strings(list(names))
+        layout.seq_f64([0.0] * len(names), 'position')
+        layout.seq_f64([])
+        layout.seq_f64([])
+        super().__init__(layout)
+
+    def encode(self, stamp_ns, values: np.ndarray) -> List[bytes]:
+        """values (m, len(names)): one message per row."""
+        return self.encode_vector(stamp_ns, 'position', values)
+
+
 # -- geometry_msgs/WrenchStamped ---------------------------------------------------------
 class WrenchEncoder(FixedEncoder):
     def __init__(self, frame_id: str) -> None:

@@ -25,6 +25,7 @@ from ...model import Chunk, GearParams, KIND_NAMES, Samples, Simulator
 from ...model.shafts import TACHO_KINDS
 from ...sensors.daq import ChannelSpec, channel_inputs, Daq, DaqConfig
 from ...sensors.housing import HousingModes, HousingPath, support_coefficients
+from ...sensors.levels import level_names, VibrationLevels
 from ...sensors.live import LIVE_CHANNELS, LiveStreams
 from ..encoders import cloud, frames, messages
 from ..foxglove.spectrum import SpectrumStream
@@ -123,6 +124,15 @@ class ChunkPublisher:
         self._daq = copy.deepcopy(self._daq_pristine)
         self._housing_pristine = housing_path(cfg)
         self._housing = copy.deepcopy(self._housing_pristine)
+        daq_cfg = self._daq.config
+        self._accel = [j for j, c in enumerate(daq_cfg.channels) if c.integrated_input]
+        self._levels_pristine: Optional[VibrationLevels] = None
+        if cfg.levels_window > 0 and self._accel:
+            self._levels_pristine = VibrationLevels(daq_cfg.rate, cfg.levels_window,
+                                                    len(self._accel))
+        self._levels = copy.deepcopy(self._levels_pristine)
+        self._enc_levels = messages.NamedValuesEncoder(
+            pair, level_names([daq_cfg.channels[j].name for j in self._accel]))
         self._live: Optional[LiveStreams] = None
         self._live_pristine: Optional[Tuple[Tuple[float, float], LiveStreams]] = None
         self.new_live()
@@ -156,6 +166,7 @@ class ChunkPublisher:
         diverging set restarts them every chunk)."""
         self._daq = copy.deepcopy(self._daq_pristine)
         self._housing = copy.deepcopy(self._housing_pristine)
+        self._levels = copy.deepcopy(self._levels_pristine)
         self.new_live()
         self.totals['daq_restarts'] += 1
 
@@ -237,6 +248,17 @@ class ChunkPublisher:
             cols[name] = values[:, j]
         self._out.emit('daq', self._clouds['daq'].encode(stamp, cols), stamp)
         self.totals['daq_samples_published'] += len(t)
+        if out is not None and len(t) and self._levels is not None \
+                and self._out.wanted('vibration_levels'):
+            self._publish_levels(out.index0, values)
+
+    def _publish_levels(self, index0: int, values: np.ndarray) -> None:
+        """Completed windows of the accelerometer channels -> ~/vibration_levels."""
+        ends, levels = self._levels.push(index0, values[:, self._accel])
+        if len(ends):
+            st = messages.to_ns(self._daq.time_of(ends))
+            rows = levels.reshape(len(ends), -1)
+            self._out.emit_many('vibration_levels', self._enc_levels.encode(st, rows), st)
 
     def _publish_live(self, s: Samples) -> None:
         live = self._live
