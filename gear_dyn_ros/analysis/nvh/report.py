@@ -182,8 +182,8 @@ def _knots(joints: Any, events: Any) -> Tuple[np.ndarray, np.ndarray, str]:
     return t[order], phi[order], ' + '.join(names)
 
 
-def _signals(run: Any, path: str) -> Tuple[np.ndarray, np.ndarray, str,
-                                          Dict[str, np.ndarray]]:
+def _signals(run: Any, path: str
+             ) -> Tuple[np.ndarray, np.ndarray, str, Dict[str, np.ndarray]]:
     """(t, pinion x signal, its name, the accelerometer channels): the DAQ's when recorded,
     else the block's body accelerations."""
     from ...recording.reader import SAMPLES_TOPIC
