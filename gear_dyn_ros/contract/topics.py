@@ -19,7 +19,9 @@ included, all stamped with the chunk's start time (complete stamp sequences, Exa
   speed [rad/s] and position = shaft angle 2 pi k [rad] at revolution k).
 * ``~/daq`` PointCloud2 of the anti-aliased DAQ samples at daq_rate, all channels of the one
   synchronous acquisition in one record per sample (layouts.daq_fields: float64 t [s], then
-  float32 pinion_accel_x..z, gear_accel_x..z [m/s^2] and mesh_force [N]), frame
+  float32 pinion_accel_x..z, gear_accel_x..z [m/s^2]: housing accelerations through the
+  transfer path, sensors/housing.py, or the bodies' with housing_transfer off; and
+  mesh_force [N]), frame
   FRAME_GEAR_PAIR (the sensors' frames are in /tf_static; docs/stream.md section 13 says why
   one cloud and not one per sensor).
 * ``~/mesh_state`` sensor_msgs/JointState at live_rate (anti-alias decimated): name ['mesh'],
@@ -28,7 +30,8 @@ included, all stamped with the chunk's start time (complete stamp sequences, Exa
 * ``~/joint_states`` sensor_msgs/JointState at live_rate (exact, not filtered): name
   SHAFT_JOINT_NAMES, position = shaft angle phi_total / z [rad] (unwrapped), velocity [rad/s].
 * ``~/pinion_accel``, ``~/gear_accel`` sensor_msgs/Imu at live_rate: linear_acceleration of the
-  bearing housing [m/s^2]; orientation and angular velocity unknown (covariance[0] = -1).
+  gear body on its bearing [m/s^2] (the model's coordinates; the housing accelerations are the
+  ~/daq channels); orientation and angular velocity unknown (covariance[0] = -1).
 * ``~/vibration_levels`` sensor_msgs/JointState, one per levels_window of DAQ samples (stamped
   at the window's last sample): name = '<sensor>/<level>' for each accelerometer channel and
   level of sensors/levels.LEVELS (accel_rms, velocity_rms, peak, crest_factor, kurtosis,

@@ -1,4 +1,7 @@
-"""Virtual DAQ channels: bearing-housing accelerometers and the mesh force, as a DAQ delivers.
+"""Virtual DAQ channels: housing accelerometers and the mesh force, as a DAQ delivers.
+
+The accelerometers are fed with the housing velocities of the transfer path (housing.py), or,
+with it off, with the gear bodies' own velocities on their bearings (``channel_inputs``).
 
 The simulator's dense output on a fine uniform grid (``Simulator(sample_rate=M * rate)``) plays
 the analogue signal.  Per channel, in this order (all streaming, chunk-independent):
