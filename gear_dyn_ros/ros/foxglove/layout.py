@@ -27,6 +27,7 @@ import foxglove.layouts as fl
 from ... import contract
 from ...model import KIND_NAMES
 from ...model.shafts import TACHO_KINDS
+from ...sensors.levels import LEVELS
 from . import spectrum as spectrum
 
 # The rate plot shows contact events only: the tacho pulses (~1 kHz at omega_h = 1) would
@@ -38,6 +39,7 @@ TOPICS: Dict[str, str] = {
     'pinion_accel': f'{NODE}/pinion_accel',
     'gear_accel': f'{NODE}/gear_accel',
     'poincare': f'{NODE}/poincare',
+    'vibration_levels': f'{NODE}/vibration_levels',
     'spectrum': f'{NODE}/spectrum',
     'diagnostics': '/diagnostics',
     'start_recording': f'{NODE}/start_recording',
@@ -48,6 +50,8 @@ REGIME_PATH = ('{diag}.status[:]{{name=="gear_dyn: dynamics"}}.values[:]{{key=="
                '.value')
 WINDOW_S = 2.0       # sliding window of the time plots [s of simulation time]
 POINCARE_FRAME = 'gear_pair'
+ACCEL_SENSORS = [f'{b}_accel_{a}' for b in ('pinion', 'gear') for a in 'xyz']
+LEVELS_WINDOW_S = 60.0   # the levels plots' window [s of simulation time]: one point per 0.5 s
 
 
 def _events_script(diagnostics: str) -> str:
@@ -109,6 +113,28 @@ def _spectrum_plot(title: str, topic: str, rows) -> fl.PlotPanel:
         legend_display='floating'))
 
 
+def _levels_plot(title: str, topic: str, level: str, unit: str) -> fl.PlotPanel:
+    """One level of every accelerometer from ~/vibration_levels, by index of its name."""
+    n = len(LEVELS)
+    series = [(f'{topic}.position[{i * n + LEVELS.index(level)}]', sensor)
+              for i, sensor in enumerate(ACCEL_SENSORS)]
+    panel = _time_plot(title, series, unit)
+    panel.config.following_view_width = LEVELS_WINDOW_S
+    return panel
+
+
+def _levels_tab(topic: str) -> fl.SplitContainer:
+    plots = [('RMS velocity 10-1000 Hz', 'velocity_rms', 'm/s'),
+             ('RMS acceleration', 'accel_rms', 'm/s^2'),
+             ('kurtosis', 'kurtosis', '1'), ('envelope RMS', 'envelope_rms', 'm/s^2')]
+    panels = [_levels_plot(title, topic, level, unit) for title, level, unit in plots]
+    return fl.SplitContainer(direction='column', items=[
+        fl.SplitItem(content=fl.SplitContainer(direction='row', items=[
+            fl.SplitItem(content=panels[0]), fl.SplitItem(content=panels[1])])),
+        fl.SplitItem(content=fl.SplitContainer(direction='row', items=[
+            fl.SplitItem(content=panels[2]), fl.SplitItem(content=panels[3])]))])
+
+
 def build(topics: Optional[Dict[str, str]] = None) -> fl.Layout:
     """The NVH dashboard for the given topic names (defaults: :data:`TOPICS`)."""
     t = dict(TOPICS, **(topics or {}))
@@ -168,6 +194,8 @@ def build(topics: Optional[Dict[str, str]] = None) -> fl.Layout:
                     topic_to_render=t['diagnostics'], sort_by_level=True)))]))])
     return fl.Layout(
         content=fl.TabContainer(tabs=[fl.TabItem(title='Live', content=live),
+                                      fl.TabItem(title='Levels',
+                                                 content=_levels_tab(t['vibration_levels'])),
                                       fl.TabItem(title='Control', content=control)]),
         user_scripts={'gear_dyn_events': fl.UserScript(
             name='gear_dyn events', source_code=_events_script(t['diagnostics']))})
