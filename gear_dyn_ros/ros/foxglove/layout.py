@@ -164,14 +164,15 @@ def build(topics: Optional[Dict[str, str]] = None) -> fl.Layout:
         fl.SplitItem(content=fl.SplitContainer(direction='row', items=[
             fl.SplitItem(content=delta), fl.SplitItem(content=force)])),
         fl.SplitItem(content=fl.SplitContainer(direction='row', items=[
-            fl.SplitItem(content=_accel_plot('pinion housing acceleration',
+            fl.SplitItem(content=_accel_plot('pinion body acceleration (low-passed)',
                                              t['pinion_accel'])),
-            fl.SplitItem(content=_accel_plot('gear housing acceleration', t['gear_accel']))])),
+            fl.SplitItem(content=_accel_plot('gear body acceleration (low-passed)',
+                                             t['gear_accel']))])),
         fl.SplitItem(content=fl.SplitContainer(direction='row', items=[
-            fl.SplitItem(content=_spectrum_plot('pinion housing spectrum', t['spectrum'],
-                                                (1, 2, 3))),
-            fl.SplitItem(content=_spectrum_plot('gear housing spectrum', t['spectrum'],
-                                                (4, 5, 6)))])),
+            fl.SplitItem(content=_spectrum_plot('pinion body acceleration spectrum',
+                                                t['spectrum'], (1, 2, 3))),
+            fl.SplitItem(content=_spectrum_plot('gear body acceleration spectrum',
+                                                t['spectrum'], (4, 5, 6)))])),
         fl.SplitItem(content=fl.SplitContainer(direction='row', items=[
             fl.SplitItem(content=poincare),
             fl.SplitItem(content=fl.SplitContainer(direction='column', items=[
