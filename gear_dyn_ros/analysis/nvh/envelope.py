@@ -38,6 +38,9 @@ HARMONIC_DB = 6.0
 HARMONICS = 5
 KURTOGRAM_F_MIN = 1000.0    # [Hz] bands below are not candidates (shaft and low mesh orders)
 BAND_FACTOR = 3.0           # kurtogram bands at least this x the highest defect frequency wide
+# Kurtogram bands end below FLAT_BAND x the sample rate (the DAQ's flat band; above it the
+# anti-alias filter leaves only the noise floor, whose kurtosis estimate is spurious).
+FLAT_BAND = 0.45
 PARTS = {'outer': 'bpfo', 'inner': 'bpfi', 'element': '2bsf', 'cage': 'ftf'}
 GEOMETRY_KEYS = ('elements', 'element_diameter', 'pitch_diameter', 'contact_angle')
 
@@ -88,7 +91,8 @@ def ses_of(x: np.ndarray, fs: float, band: Optional[Tuple[float, float]] = None,
         source, kurt = 'user', math.nan
     else:
         kg = fast_kurtogram(x, fs, f_min=KURTOGRAM_F_MIN,
-                            min_bandwidth=min(min_bandwidth, 0.25 * fs))
+                            min_bandwidth=min(min_bandwidth, 0.25 * fs),
+                            f_max=FLAT_BAND * fs)
         band, source, kurt = kg.best_band, f'fast kurtogram level {kg.best_level:g}', \
             kg.best_kurtosis
     f, level = squared_envelope_spectrum(x, fs, band)

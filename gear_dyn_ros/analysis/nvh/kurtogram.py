@@ -22,6 +22,7 @@ is 0 for stationary Gaussian noise (Antoni's normalisation for complex signals).
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 from typing import List, Tuple
 
 import numpy as np
@@ -68,11 +69,13 @@ def envelope_kurtosis(c: np.ndarray) -> float:
 
 
 def fast_kurtogram(x: np.ndarray, fs: float, n_levels: int = DEFAULT_LEVELS,
-                   f_min: float = 0.0, min_bandwidth: float = 0.0) -> Kurtogram:
+                   f_min: float = 0.0, min_bandwidth: float = 0.0,
+                   f_max: float = math.inf) -> Kurtogram:
     """The kurtogram of x (mean removed) sampled at fs [Hz]; bands starting below ``f_min``
     (the shaft and mesh region a user may exclude) or narrower than ``min_bandwidth`` (too
     narrow for the envelope to carry the fault rate and its harmonics: the squared envelope
-    of a band B wide holds frequencies below B) are not candidates."""
+    of a band B wide holds frequencies below B) or ending above ``f_max`` (a DAQ's
+    anti-alias transition band, where the noise floor alone is left) are not candidates."""
     x = np.asarray(x, dtype=float)
     x = x - x.mean()
     n = x.size
@@ -89,7 +92,8 @@ def fast_kurtogram(x: np.ndarray, fs: float, n_levels: int = DEFAULT_LEVELS,
             lo, hi = int(round(i * width)), int(round((i + 1) * width))
             ks[i] = envelope_kurtosis(band_envelope(spec, n, max(lo, 1), hi))
             f_lo, f_hi = lo * fs / n, hi * fs / n
-            if f_lo >= f_min and f_hi - f_lo >= min_bandwidth and ks[i] > best[0]:
+            ok = f_lo >= f_min and f_hi <= f_max and f_hi - f_lo >= min_bandwidth
+            if ok and ks[i] > best[0]:
                 best = (ks[i], label, (f_lo, f_hi))
         levels.append(label)
         rows.append(ks)
