@@ -17,10 +17,11 @@ from scipy import signal
 
 from sim_harness import PREFIX, START_TIMEOUT
 
-STOP = 0.6
-OMEGA_H = 0.5
-FAULTY = 'pinion'
-SEVERITY = 200.0
+STOP = 0.5
+OMEGA_H = 1.0          # gear shaft 180 Hz: BPFO 646 Hz, the mesh (7.4 kHz) far above it
+FAULTY = 'gear'
+SEVERITY = 2000.0      # [N] peak force of the impulses
+SIZE = 0.5e-3          # [m] a 0.02 in spall (the CWRU data's largest seeded defect: 0.028 in)
 ANALYZE_EXE = PREFIX / 'lib' / 'gear_dyn_ros' / 'analyze'
 TOPICS = 'daq,events,joint_states,clock,diagnostics,tf_static,parameter_events'
 
@@ -32,6 +33,7 @@ def analysed(tmp_path_factory):
     with TestDomain(folder / 'gear_dyn') as domain:
         proc = domain.sim({'real_time_factor': 0.0, 'status_period': 0.0, 'omega_h': OMEGA_H,
                            f'{FAULTY}_bearing_outer_severity': SEVERITY,
+                           f'{FAULTY}_bearing_outer_size': SIZE,
                            'record_topics': TOPICS, 'record_path': str(path)},
                           start_timeout=START_TIMEOUT)
         proc.advance_to(STOP)
@@ -66,8 +68,7 @@ def test_analyze_names_the_bearing_and_bpfo(analysed):
 
 def test_bpfo_is_the_largest_envelope_line_of_the_recorded_channel(analysed):
     """Independent: the recorded DAQ channel the report chose, in its band, scipy's Hilbert
-    envelope, numpy's FFT; the largest line in 0.5-5 x BPFO lies within 2 % of BPFO or one of
-    its harmonics."""
+    envelope, numpy's FFT; the largest line in 0.5-5 x BPFO lies within 2 % of BPFO."""
     path, _, report, _ = analysed
     b = report['envelope']['bearings'][FAULTY]
     with RunReader(str(path)) as run:
@@ -84,5 +85,4 @@ def test_bpfo_is_the_largest_envelope_line_of_the_recorded_channel(analysed):
     bpfo = b['defects']['outer']['frequency_hz']
     sel = (f >= 0.5 * bpfo) & (f <= min(5 * bpfo, f[-1]))
     top = f[sel][np.argmax(ses[sel])]
-    k = max(1, round(top / bpfo))
-    assert abs(top / (k * bpfo) - 1) <= 0.02, (top, bpfo)
+    assert abs(top / bpfo - 1) <= 0.02, (top, bpfo)

@@ -93,8 +93,9 @@ def ses_of(x: np.ndarray, fs: float, band: Optional[Tuple[float, float]] = None,
         kg = fast_kurtogram(x, fs, f_min=KURTOGRAM_F_MIN,
                             min_bandwidth=min(min_bandwidth, 0.25 * fs),
                             f_max=FLAT_BAND * fs)
-        band, source, kurt = kg.best_band, f'fast kurtogram level {kg.best_level:g}', \
-            kg.best_kurtosis
+        band, kurt = kg.best_band, kg.best_kurtosis
+        source = (f'fast kurtogram level {kg.best_level:g}' if math.isfinite(kg.best_level)
+                  else 'no kurtogram band wide enough: the whole flat band')
     f, level = squared_envelope_spectrum(x, fs, band)
     return Ses(f=f, level=level, band=(float(band[0]), float(band[1])), band_source=source,
                kurtosis=kurt)

@@ -97,5 +97,7 @@ def fast_kurtogram(x: np.ndarray, fs: float, n_levels: int = DEFAULT_LEVELS,
                 best = (ks[i], label, (f_lo, f_hi))
         levels.append(label)
         rows.append(ks)
+    if not np.isfinite(best[0]):        # no band qualifies: the widest one allowed
+        best = (np.nan, np.nan, (f_min, min(f_max, fs / 2)))
     return Kurtogram(levels=tuple(levels), rows=tuple(rows), fs=fs, best_level=best[1],
                      best_band=best[2], best_kurtosis=float(best[0]))
