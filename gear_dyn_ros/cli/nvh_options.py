@@ -20,6 +20,10 @@ def add_args(ap: argparse.ArgumentParser) -> None:
     ap.add_argument('--envelope-band', default=None, metavar='LO:HI',
                     help='band [Hz] of the envelope analysis (e.g. 8000:14000); default: the '
                     'fast kurtogram\'s most impulsive band above 1 kHz')
+    ap.add_argument('--nvh-signal', choices=('daq', 'samples'), default='daq',
+                    help='what the NVH part of a recording reads: the anti-aliased ~/daq '
+                    'housing channels (default) or the full-rate ~/samples body '
+                    'accelerations; the other when only it was recorded')
     ap.add_argument('--no-nvh', action='store_true',
                     help='skip order tracking, TSA, condition indicators and Campbell diagram')
 
@@ -48,7 +52,7 @@ def run(args: argparse.Namespace, params: Callable[[argparse.Namespace], Any], o
                                       sample_rate=args.sample_rate or 51200.0,
                                       scenario=scenario)
         else:
-            inp = nvh_report.from_recording(args.run)
+            inp = nvh_report.from_recording(args.run, prefer=args.nvh_signal)
         report = nvh_report.nvh_analysis(inp, out, stem, envelope_band=band)
     except (OSError, ValueError, KeyError, IndexError, TypeError, McapReadError) as exc:
         if args.nvh_only or (args.direct and args.scenario):

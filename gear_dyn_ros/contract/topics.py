@@ -101,14 +101,16 @@ TOPICS = {
     'clock': ('/clock', 'rosgraph_msgs/msg/Clock', ('reliable', 'volatile', CLOCK_DEPTH)),
     'diagnostics': ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray',
                     ('reliable', 'volatile', 10)),
-    'vibration_levels': ('~/vibration_levels', 'sensor_msgs/msg/JointState',
-                         ('reliable', 'volatile', LEVELS_DEPTH)),
 }
 # Derived data, same form: ~/spectrum, the housing-acceleration spectrum as rows of a
 # Float64MultiArray (ros/foxglove/spectrum.py), 4 per simulated second.  Its publisher is built
 # by the module that computes it, so it stays out of TOPICS (the per-chunk streams).
+# ~/vibration_levels (sensors/levels.py) is derived data too, one message per levels_window:
+# the Emission creates its publisher, the chunk publisher computes it from the DAQ channels.
 DERIVED_TOPICS = {
     'spectrum': ('~/spectrum', 'std_msgs/msg/Float64MultiArray', ('reliable', 'volatile', 10)),
+    'vibration_levels': ('~/vibration_levels', 'sensor_msgs/msg/JointState',
+                         ('reliable', 'volatile', LEVELS_DEPTH)),
 }
 # QoS of /tf_static (as tf2_ros' StaticTransformBroadcaster): latched.
 TF_STATIC_QOS = ('reliable', 'transient_local', 1)

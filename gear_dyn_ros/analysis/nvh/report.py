@@ -11,8 +11,9 @@ run-up (omega_h varying by more than RUN_UP_SPAN) a waterfall and a Campbell PNG
 mesh orders marked (``campbell``); per bearing, the envelope analysis of its housing
 sensors (``envelope``: kurtogram band, squared-envelope spectrum, defect lines against the
 recorded ground truth) with its figure.  A recording is read from the anti-aliased ~/daq
-channels when it has them (the full-rate ~/samples body accelerations alias above 25.6 kHz
-and are not what a housing sensor measures).  docs/nvh.md has the definitions and choices.
+channels when it has them (``analyze``'s default; the full-rate ~/samples body accelerations
+alias above 25.6 kHz and are not what a housing sensor measures).  docs/nvh.md has the
+definitions and choices.
 """
 
 from __future__ import annotations
@@ -182,17 +183,18 @@ def _knots(joints: Any, events: Any) -> Tuple[np.ndarray, np.ndarray, str]:
     return t[order], phi[order], ' + '.join(names)
 
 
-def _signals(run: Any, path: str
+def _signals(run: Any, path: str, prefer: str
              ) -> Tuple[np.ndarray, np.ndarray, str, Dict[str, np.ndarray]]:
-    """(t, pinion x signal, its name, the accelerometer channels): the DAQ's when recorded,
-    else the block's body accelerations."""
+    """(t, pinion x signal, its name, the accelerometer channels): ``prefer`` 'daq' takes the
+    DAQ's when recorded, else the block's body accelerations; 'samples' the other way round."""
     from ...recording.reader import SAMPLES_TOPIC
-    daq = run.daq()
-    if 'pinion_accel_x' in daq.channels and len(daq) >= 2:
+    has_samples = SAMPLES_TOPIC in run.topics and run.count(SAMPLES_TOPIC) > 0
+    daq = run.daq() if prefer == 'daq' or not has_samples else None
+    if daq is not None and 'pinion_accel_x' in daq.channels and len(daq) >= 2:
         chans = {k: np.asarray(v, float) for k, v in daq.channels.items() if '_accel_' in k}
         return (np.asarray(daq.t, float), chans['pinion_accel_x'],
                 SIGNAL + ' (~/daq pinion_accel_x)', chans)
-    if SAMPLES_TOPIC in run.topics and run.count(SAMPLES_TOPIC):
+    if has_samples:
         s = run.samples()
         acc = np.asarray(s.accelerations, float)
         names = [f'{b}_accel_{a}' for b in ('pinion', 'gear') for a in 'xyz']
@@ -202,10 +204,11 @@ def _signals(run: Any, path: str
     raise AnalysisError(f'{path}: neither the DAQ pinion_accel_x nor ~/samples recorded')
 
 
-def from_recording(path: str) -> NvhInput:
-    """From an MCAP run: the DAQ's (else the block's) pinion acceleration x; the shaft
-    angles from the exact ones recorded (~/joint_states, tacho pulses on ~/events) carried
-    between them by omega_h from /parameter_events (:func:`phase_at`)."""
+def from_recording(path: str, prefer: str = 'samples') -> NvhInput:
+    """From an MCAP run: the block's (``prefer`` 'samples') or the DAQ's ('daq', what
+    ``analyze`` reads by default) pinion acceleration x and the accelerometer channels, the
+    other when only it was recorded; the shaft angles from the exact ones recorded
+    (~/joint_states, tacho pulses on ~/events) carried between them by omega_h from /parameter_events (:func:`phase_at`)."""
     from ... import contract
     from ...model.params_file import to_gear_params
     from ...recording.reader import RunReader
@@ -213,7 +216,7 @@ def from_recording(path: str) -> NvhInput:
     with RunReader(path) as run:
         values = dict(run.parameters)
         changes = run.parameter_changes()
-        t, x, name, chans = _signals(run, path)
+        t, x, name, chans = _signals(run, path, prefer)
         joints = _joint_states(run, f'{node}/joint_states')
         events = run.events() if run.count(f'{node}/events') else None
     kt, kphi, how = _knots(joints, events)

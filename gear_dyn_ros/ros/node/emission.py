@@ -22,6 +22,10 @@ from ..typed_reading import message_class, qos_profile
 from .sinks import Sink
 
 
+# Derived topics whose publisher is created here (~/spectrum's is made by its own module).
+EMITTED_DERIVED = ('vibration_levels',)
+
+
 class Emission:
     """Publishers of ``contract.TOPICS`` (created in that order), the sinks and the totals."""
 
@@ -33,6 +37,12 @@ class Emission:
         self._meta: Dict[str, tuple] = {}
         self._messages: Dict[str, int] = {}
         for key, (topic, type_name, spec) in contract.TOPICS.items():
+            pub = node.create_publisher(
+                message_class(type_name), topic, qos_profile(spec),
+                qos_overriding_options=qos_overrides.options())
+            self.add(key, pub, (pub.topic_name, type_name, pub.qos_profile))
+        for key in EMITTED_DERIVED:
+            topic, type_name, spec = contract.DERIVED_TOPICS[key]
             pub = node.create_publisher(
                 message_class(type_name), topic, qos_profile(spec),
                 qos_overriding_options=qos_overrides.options())

@@ -69,7 +69,7 @@ def topic_names(node: Node, keys: frozenset) -> frozenset:
     """Absolute topic names of record_topics keys for ``node``."""
     name, ns = node.get_name(), node.get_namespace()
     extra = {'tf_static': contract.TF_STATIC, 'parameter_events': contract.PARAMETER_EVENTS,
-             'spectrum': contract.resolve('~/spectrum', name, ns)}
+             **{k: contract.resolve(v[0], name, ns) for k, v in contract.DERIVED_TOPICS.items()}}
     return frozenset(extra[k] if k in extra else
                      contract.resolve(contract.TOPICS[k][0], name, ns) for k in keys)
 
