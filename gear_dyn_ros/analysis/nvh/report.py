@@ -208,7 +208,8 @@ def from_recording(path: str, prefer: str = 'samples') -> NvhInput:
     """From an MCAP run: the block's (``prefer`` 'samples') or the DAQ's ('daq', what
     ``analyze`` reads by default) pinion acceleration x and the accelerometer channels, the
     other when only it was recorded; the shaft angles from the exact ones recorded
-    (~/joint_states, tacho pulses on ~/events) carried between them by omega_h from /parameter_events (:func:`phase_at`)."""
+    (~/joint_states, tacho pulses on ~/events) carried between them by omega_h from
+    /parameter_events (:func:`phase_at`)."""
     from ... import contract
     from ...model.params_file import to_gear_params
     from ...recording.reader import RunReader
