@@ -112,8 +112,8 @@ class NodeSettings:
     housing_mode_frequencies: List[float] = param(
         list(housing.DEFAULT_FREQUENCIES_HZ), 'Hz', 'natural frequencies of the housing modes '
         'every accelerometer sees', lo=1.0, hi=1.0e7, read_only=True, lengths=MODE_COUNTS,
-        note='below half the fine grid rate; as many as housing_mode_damping and '
-             'housing_mode_gains')
+        note='as many as housing_mode_damping and housing_mode_gains; modes at or above '
+             'half the fine grid rate are left out (that grid cannot carry them)')
     housing_mode_damping: List[float] = param(
         list(housing.DEFAULT_DAMPING), '1', 'damping ratios of the housing modes', lo=1.0e-4,
         hi=0.99, read_only=True, lengths=MODE_COUNTS)
@@ -195,9 +195,6 @@ def _check_rates(s: NodeSettings) -> None:
     if len(s.housing_mode_damping) != n or len(s.housing_mode_gains) != n:
         raise ValueError('housing_mode_damping: housing_mode_frequencies, housing_mode_damping '
                          'and housing_mode_gains need the same length')
-    if max(s.housing_mode_frequencies) >= s.fine_rate / 2:
-        raise ValueError(f'housing_mode_frequencies: must be below half the fine grid rate '
-                         f'{s.fine_rate / 2:g} Hz')
     check_prefix(s.frame_prefix)
 
 

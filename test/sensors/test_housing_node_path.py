@@ -66,3 +66,14 @@ def test_noise_floor_is_on_by_default_and_seeded():
     expect = cfg.accel_noise_density * np.sqrt(cfg.daq_rate / 2.0)
     assert abs(noise.std() / expect - 1.0) < 0.05
     assert np.array_equal(a[:, 6], quiet[:, 6])
+
+
+def test_modes_above_the_fine_grid_are_left_out():
+    """A low daq_rate (fine grid 12.8 kHz): the 9.6 and 16.5 kHz modes cannot be carried."""
+    cfg = NodeSettings(daq_rate=3200.0, sample_rate=3200.0, live_rate=400.0)
+    path = housing_path(cfg)
+    assert path.modes.frequencies_hz == (2800.0,)
+    tiny = housing_path(cfg.with_changes(housing_mode_frequencies=[9000.0],
+                                         housing_mode_damping=[0.02],
+                                         housing_mode_gains=[0.1]))
+    assert tiny.modes.gains == (0.0,)

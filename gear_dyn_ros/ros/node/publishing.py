@@ -54,12 +54,20 @@ def daq_config(cfg: NodeSettings) -> DaqConfig:
 
 
 def housing_path(cfg: NodeSettings) -> Optional[HousingPath]:
-    """The housing transfer path of the node settings, None when ``housing_transfer`` is off."""
+    """The housing transfer path of the node settings, None when ``housing_transfer`` is off.
+
+    Modes at or above half the fine grid rate are left out: that grid cannot carry them, and a
+    DAQ at such a low rate would not see them either (docs/explanation/housing.md).  With none
+    left, one silent mode (gain 0): the housing below all its modes barely moves.
+    """
     if not cfg.housing_transfer:
         return None
-    modes = HousingModes(tuple(cfg.housing_mode_frequencies), tuple(cfg.housing_mode_damping),
-                         tuple(cfg.housing_mode_gains))
-    return HousingPath(modes, cfg.fine_rate)
+    keep = [(f, z, g) for f, z, g in zip(cfg.housing_mode_frequencies, cfg.housing_mode_damping,
+                                         cfg.housing_mode_gains) if f < 0.5 * cfg.fine_rate]
+    if not keep:
+        keep = [(0.25 * cfg.fine_rate, 0.5, 0.0)]
+    f, z, g = zip(*keep)
+    return HousingPath(HousingModes(tuple(f), tuple(z), tuple(g)), cfg.fine_rate)
 
 
 def daq_inputs(samples: Samples, config: DaqConfig, path: Optional[HousingPath],
