@@ -17,6 +17,7 @@ from sim_harness import PREFIX, ROOT
 
 NODE_TOPICS = {contract.resolve(t): ty for t, ty, _ in contract.TOPICS.values()}
 NODE_TOPICS[contract.resolve(foxglove_spectrum.TOPIC)] = foxglove_spectrum.TYPE_NAME
+NODE_TOPICS.update({contract.resolve(t): ty for t, ty, _ in contract.DERIVED_TOPICS.values()})
 
 
 def _paths(tree):
