@@ -397,7 +397,10 @@ def test_a_compact_recording_gives_orders_from_the_daq_and_the_tacho(tmp_path):
     from gear_dyn_ros.analysis.nvh import report as nvh_report
     path = tmp_path / 'compact.mcap'
     rclpy.init()
-    node = fast_node(stop_time=0.3, record_topics='compact', record_path=str(path))
+    # the DAQ channels as the bodies' accelerations (the housing path off, no noise floor):
+    # what this test compares with the direct run's raw samples
+    node = fast_node(stop_time=0.3, housing_transfer=False, accel_noise_density=0.0,
+                     record_topics='compact', record_path=str(path))
     try:
         spin_to(node, 0.3)
     finally:
