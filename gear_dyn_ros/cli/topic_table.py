@@ -25,13 +25,16 @@ SUMMARIES: Dict[str, str] = {
     'poincare': 'the chunk\'s Poincaré section points (φ = 0 mod 2π)',
     'events': 'the chunk\'s contact events and one tacho pulse per revolution of each shaft',
     'daq': 'the anti-aliased virtual DAQ at `daq_rate`: every channel of one synchronous '
-           'acquisition in one record per sample',
+           'acquisition in one record per sample; the accelerometers read the housing '
+           '(the support forces through the modal transfer path) with their noise floor',
     'mesh_state': 'at `live_rate`, anti-alias decimated: name `mesh`, position δ [m], '
                   'velocity δ̇ [m/s], effort F_n [N]',
     'mesh_force': 'at `live_rate`: the mesh force on the gear [N], frame `gear_pair`',
-    'pinion_accel': 'at `live_rate`: linear acceleration of the pinion bearing housing '
-                    '[m/s²]; orientation and angular velocity unknown (covariance[0] = -1)',
-    'gear_accel': 'at `live_rate`: linear acceleration of the gear bearing housing [m/s²]; '
+    'pinion_accel': 'at `live_rate`: linear acceleration of the pinion body on its bearing '
+                    '[m/s²], low-passed (slow trends; the housing accelerometers are the `daq` '
+                    'channels); orientation and angular velocity unknown (covariance[0] = -1)',
+    'gear_accel': 'at `live_rate`: linear acceleration of the gear body on its bearing [m/s²], '
+                  'low-passed (slow trends; the housing accelerometers are the `daq` channels); '
                   'orientation and angular velocity unknown (covariance[0] = -1)',
     'joint_states': 'at `live_rate`, exact (not filtered): shafts `pinion`, `gear`, angle '
                     'φ_total / z [rad] (unwrapped) and speed [rad/s]',
@@ -40,6 +43,9 @@ SUMMARIES: Dict[str, str] = {
                    'recording, message totals, ground truth (active faults, scenario step)',
     'spectrum': 'the housing-acceleration spectrum as rows of a Float64MultiArray, 4 per '
                 'simulated second (derived data: recorded with `all` or by name)',
+    'vibration_levels': 'per housing accelerometer and `levels_window`: `<sensor>/<level>` '
+                        'names with values in `position` (RMS acceleration, 10-1000 Hz RMS '
+                        'velocity, peak, crest factor, kurtosis, envelope RMS; derived data)',
     'tf_static': '`gear_pair` → `pinion_bearing`, `gear_bearing` (latched; to recordings and '
                  'Foxglove always, to DDS when tf2_msgs is installed)',
     'parameter_events': 'every parameter change, the node\'s own and a scenario\'s (rcl)',

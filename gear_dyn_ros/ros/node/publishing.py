@@ -24,6 +24,8 @@ from ... import contract
 from ...model import Chunk, GearParams, KIND_NAMES, Samples, Simulator
 from ...model.shafts import TACHO_KINDS
 from ...sensors.daq import ChannelSpec, channel_inputs, Daq, DaqConfig
+from ...sensors.housing import HousingModes, HousingPath, support_coefficients
+from ...sensors.levels import level_names, VibrationLevels
 from ...sensors.live import LIVE_CHANNELS, LiveStreams
 from ..encoders import cloud, frames, messages
 from ..foxglove.spectrum import SpectrumStream
@@ -51,6 +53,32 @@ def daq_config(cfg: NodeSettings) -> DaqConfig:
                      channels=acc + (force,))
 
 
+def housing_path(cfg: NodeSettings) -> Optional[HousingPath]:
+    """The housing transfer path of the node settings, None when ``housing_transfer`` is off.
+
+    Modes at or above half the fine grid rate are left out: that grid cannot carry them, and a
+    DAQ at such a low rate would not see them either (docs/explanation/housing.md).  With none
+    left, one silent mode (gain 0): the housing below all its modes barely moves.
+    """
+    if not cfg.housing_transfer:
+        return None
+    keep = [(f, z, g) for f, z, g in zip(cfg.housing_mode_frequencies, cfg.housing_mode_damping,
+                                         cfg.housing_mode_gains) if f < 0.5 * cfg.fine_rate]
+    if not keep:
+        keep = [(0.25 * cfg.fine_rate, 0.5, 0.0)]
+    f, z, g = zip(*keep)
+    return HousingPath(HousingModes(tuple(f), tuple(z), tuple(g)), cfg.fine_rate)
+
+
+def daq_inputs(samples: Samples, config: DaqConfig, path: Optional[HousingPath],
+               sim: Simulator) -> np.ndarray:
+    """The DAQ's fine-grid inputs: through the housing path when there is one."""
+    if path is None:
+        return channel_inputs(samples, config.channels)
+    hv = path.push(samples.disp, samples.vel, *support_coefficients(sim.params, sim.derived))
+    return channel_inputs(samples, config.channels, hv)
+
+
 def daq_fields(config: DaqConfig) -> Tuple[Tuple[str, str], ...]:
     """(name, unit) of the ~/daq cloud's channel fields: one synchronous record per sample."""
     return tuple((c.name, c.unit) for c in config.channels)
@@ -65,9 +93,10 @@ def warm_up(cfg: Optional[NodeSettings] = None) -> None:
     """Load (or compile, first run after a build) the numba kernels (model, DAQ and live
     filters) before pacing starts and before the services answer."""
     cfg = cfg or NodeSettings()
-    chunk = Simulator(GearParams(), sample_rate=cfg.fine_rate).advance(2e-4)
+    sim = Simulator(GearParams(), sample_rate=cfg.fine_rate)
+    chunk = sim.advance(2e-4)
     Daq(daq_config(cfg)).push(float(chunk.samples.t[0]),
-                              channel_inputs(chunk.samples, daq_config(cfg).channels))
+                              daq_inputs(chunk.samples, daq_config(cfg), housing_path(cfg), sim))
     if cfg.live_rate > 0:
         stride = cfg.block_stride
         LiveStreams(cfg.sample_rate, cfg.live_rate).push(every(chunk.samples,
@@ -101,6 +130,17 @@ class ChunkPublisher:
         self.shafts = ShaftStream(sim, pair)     # ~/joint_states and tacho pulses
         self._daq_pristine = Daq(daq_config(cfg))
         self._daq = copy.deepcopy(self._daq_pristine)
+        self._housing_pristine = housing_path(cfg)
+        self._housing = copy.deepcopy(self._housing_pristine)
+        daq_cfg = self._daq.config
+        self._accel = [j for j, c in enumerate(daq_cfg.channels) if c.integrated_input]
+        self._levels_pristine: Optional[VibrationLevels] = None
+        if cfg.levels_window > 0 and self._accel:
+            self._levels_pristine = VibrationLevels(daq_cfg.rate, cfg.levels_window,
+                                                    len(self._accel))
+        self._levels = copy.deepcopy(self._levels_pristine)
+        self._enc_levels = messages.NamedValuesEncoder(
+            pair, level_names([daq_cfg.channels[j].name for j in self._accel]))
         self._live: Optional[LiveStreams] = None
         self._live_pristine: Optional[Tuple[Tuple[float, float], LiveStreams]] = None
         self.new_live()
@@ -133,6 +173,8 @@ class ChunkPublisher:
         """Fresh DAQ and live filters (copies of pristine ones: designing costs ~0.1 s, and a
         diverging set restarts them every chunk)."""
         self._daq = copy.deepcopy(self._daq_pristine)
+        self._housing = copy.deepcopy(self._housing_pristine)
+        self._levels = copy.deepcopy(self._levels_pristine)
         self.new_live()
         self.totals['daq_restarts'] += 1
 
@@ -199,8 +241,8 @@ class ChunkPublisher:
         out = None
         if len(fine):
             try:
-                out = self._daq.push(float(fine.t[0]), channel_inputs(fine,
-                                                                      self._daq.config.channels))
+                out = self._daq.push(float(fine.t[0]), daq_inputs(
+                    fine, self._daq.config, self._housing, self._sim))
             except ValueError as exc:
                 self._log.error(f'DAQ restarted: {exc}', throttle_duration_sec=WARN_THROTTLE_S)
                 self.restart_filters()
@@ -214,6 +256,17 @@ class ChunkPublisher:
             cols[name] = values[:, j]
         self._out.emit('daq', self._clouds['daq'].encode(stamp, cols), stamp)
         self.totals['daq_samples_published'] += len(t)
+        if out is not None and len(t) and self._levels is not None \
+                and self._out.wanted('vibration_levels'):
+            self._publish_levels(out.index0, values)
+
+    def _publish_levels(self, index0: int, values: np.ndarray) -> None:
+        """Completed windows of the accelerometer channels -> ~/vibration_levels."""
+        ends, levels = self._levels.push(index0, values[:, self._accel])
+        if len(ends):
+            st = messages.to_ns(self._daq.time_of(ends))
+            rows = levels.reshape(len(ends), -1)
+            self._out.emit_many('vibration_levels', self._enc_levels.encode(st, rows), st)
 
     def _publish_live(self, s: Samples) -> None:
         live = self._live
