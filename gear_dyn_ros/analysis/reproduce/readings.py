@@ -131,8 +131,8 @@ def _met(claims: List[dict]) -> int:
 
 
 def changes(claims: List[dict], ref: List[dict]) -> List[str]:
-    """Claims whose verdict differs from the reference's: '#k Fig. f: yes -> no'."""
-    return [f"#{k + 1} Fig. {c['figure']}: {r['agree']} -> {c['agree']}"
+    """Claims whose verdict differs from the reference's: 'claim k (Fig. f): yes -> no'."""
+    return [f"claim {k + 1} (Fig. {c['figure']}): {r['agree']} -> {c['agree']}"
             for k, (c, r) in enumerate(zip(claims, ref)) if c['agree'] != r['agree']]
 
 
