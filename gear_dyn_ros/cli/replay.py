@@ -19,7 +19,7 @@ from .common import EXIT_BAD_INPUT, exits_2, fail, float_in, Parser
 EXIT_UNREPLAYABLE = 1
 # DDS discovery of a new participant's publishers takes a moment: without a wait, a listener
 # that already runs misses the first messages of a fast replay.
-DISCOVERY_WAIT_S = 2.0
+DISCOVERY_WAIT_S = 5.0
 # At the end, the wait for every reliable subscriber to acknowledge every message.
 ACK_TIMEOUT_S = 30.0
 

@@ -51,7 +51,7 @@ WAIT_REPORT_S = 2.0         # how often a wait names the topics still without a 
 # After the last publisher matched: DDS matches the subscriber's side of each connection on
 # its own, and a volatile subscriber drops what arrives before it did (the first message of a
 # fast replay went missing).
-MATCH_SETTLE_S = 0.5
+MATCH_SETTLE_S = 1.0
 
 
 def clock_topics(run: RunReader) -> List[str]:

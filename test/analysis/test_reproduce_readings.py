@@ -83,7 +83,7 @@ def test_the_table_counts_claims_and_names_the_changes(scored):
     changed = rd.changes(cards[1]['claims'], cards[0]['claims'])
     assert ('; '.join(changed) or '-') in lines[3]
     for c in changed:
-        k = int(c[1:c.index(' ')]) - 1
+        k = int(c.split()[1]) - 1      # 'claim k (Fig. f): a -> b'
         assert cards[1]['claims'][k]['agree'] != cards[0]['claims'][k]['agree']
 
 

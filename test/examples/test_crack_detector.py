@@ -136,5 +136,7 @@ def test_no_alarm_on_a_healthy_run(gear_dyn_domain, gear_dyn_sim):
     steady = [v for level, v in w if v['steady'] == 'True']
     assert len(steady) >= len(w) - 2, 'the detector never settled'
     assert all(level == OK for level, _ in w), [v for _, v in w]
-    # a margin, not just "below": healthy leakage stays 10 dB under the threshold
-    assert max(v['sideband_db'] for v in steady) <= steady[0]['threshold_db'] - 10.0
+    # a margin, not just "below": healthy leakage stays well under the threshold.  With the
+    # housing transfer path and the accelerometer noise floor (both on by default) what a
+    # healthy run shows in the sideband bins is that noise floor, about 10 dB under it.
+    assert max(v['sideband_db'] for v in steady) <= steady[0]['threshold_db'] - 6.0

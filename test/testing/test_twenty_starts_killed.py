@@ -93,6 +93,15 @@ def _mark_of(proc):
         return None
 
 
+def _still_ours(pid, mark):
+    """False when pid is a zombie or a process without our mark; True when it is ours."""
+    try:
+        proc = psutil.Process(pid)
+        return proc.status() != psutil.STATUS_ZOMBIE and _mark_of(proc) == mark
+    except (psutil.NoSuchProcess, psutil.ZombieProcess):
+        return False
+
+
 def assert_nothing_left(mark, recs):
     deadline = time.monotonic() + GONE_S
     while marked(mark) and time.monotonic() < deadline:
@@ -100,8 +109,9 @@ def assert_nothing_left(mark, recs):
     left = marked(mark)
     assert not left, [(p.pid, p.cmdline()) for p in left]
     for rec in recs:
-        assert not psutil.pid_exists(rec['pid']) or \
-            psutil.Process(rec['pid']).status() == psutil.STATUS_ZOMBIE, rec
+        # gone, a zombie, or its pid already reused by a process of someone else (pid_max is
+        # 32768 on many hosts, and a busy suite goes round it): no node of ours
+        assert not psutil.pid_exists(rec['pid']) or _still_ours(rec['pid'], mark) is False, rec
     for domain in sorted({rec['domain'] for rec in recs}):
         holders = lock_holders(domain)
         assert not [p.pid for p in holders if _mark_of(p) == mark], domain
