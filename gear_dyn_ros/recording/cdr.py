@@ -15,14 +15,13 @@ arrays are numpy arrays, ``byte[]``/``uint8[]`` are ``bytes``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-import re
 import struct
 from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
 from . import schemas
-from .errors import CdrError, SchemaError
+from .errors import CdrError
 
 
 # type -> (struct code, size); 'string' and 'wstring' are handled apart.
@@ -32,8 +31,6 @@ _PRIMITIVES = {
     'uint64': ('Q', 8), 'int64': ('q', 8), 'float32': ('f', 4), 'float64': ('d', 8),
 }
 _STRINGS = ('string', 'wstring')
-# Field line: type, optional array suffix, name, optional default (constants have '=').
-_FIELD = re.compile(r'^\s*([a-zA-Z0-9_/]+)(<=\d+)?(\[(<=)?(\d*)\])?\s+([a-zA-Z0-9_]+)\s*(=)?')
 
 
 @dataclass(frozen=True)
@@ -60,13 +57,7 @@ class Message:
 def parse_fields(text: str, package: str) -> List[Field]:
     """Fields (constants and comments dropped) of one ``.msg`` text."""
     out = []
-    for line in text.splitlines():
-        line = line.split('#', 1)[0].strip()
-        if not line:
-            continue
-        m = _FIELD.match(line)
-        if m is None:
-            raise SchemaError(f'cannot parse field line {line!r}')
+    for m in schemas.field_lines(text):
         if m.group(7):
             continue                                       # constant
         kind = m.group(1)

@@ -21,7 +21,7 @@ from mcap.opcode import Opcode
 from mcap.records import ChunkIndex
 import zstandard
 
-COMPRESSIONS = ('zstd', 'lz4', 'none')
+from ..contract.records import COMPRESSIONS  # noqa: F401 (the writer's import)
 
 _CHUNK_HEAD = struct.Struct('<BQQQQI')          # opcode, length, start, end, size, crc
 _INDEX_HEAD = struct.Struct('<BQHI')            # opcode, length, channel, array bytes

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import functools
 import os
 import re
-from typing import Any, Dict, List, Mapping, Tuple
+from typing import Any, Dict, Iterator, List, Mapping, Tuple
 
 from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
 import yaml
@@ -96,6 +96,25 @@ def msg_dependencies(text: str, package: str) -> List[str]:
             continue
         deps.add(t if '/' in t else f'{package}/{t}')
     return sorted(deps)
+
+
+# A field line of a .msg text: type, optional string bound, optional array suffix ([N], [],
+# [<=N]), name, and the '=' of a constant.
+FIELD_LINE = re.compile(
+    r'^([a-zA-Z0-9_/]+)(?:<=(\d+))?(\[(<=)?(\d*)\])?\s+([a-zA-Z0-9_]+)\s*(=)?')
+
+
+def field_lines(text: str, where: str = '') -> Iterator['re.Match[str]']:
+    """The :data:`FIELD_LINE` match of every field and constant line of a .msg text (comments
+    and blank lines dropped); a line that is neither is a SchemaError (``where`` leads it)."""
+    for line in text.splitlines():
+        line = line.split('#', 1)[0].strip()
+        if not line:
+            continue
+        m = FIELD_LINE.match(line)
+        if m is None:
+            raise SchemaError(f'{where}cannot parse field line {line!r}')
+        yield m
 
 
 @functools.lru_cache(maxsize=None)

@@ -42,8 +42,6 @@ _NESTED = 1
 _BOUNDED = {'string': 21, 'wstring': 22}            # string<=N, wstring<=N
 _ARRAY, _BOUNDED_SEQUENCE, _SEQUENCE = 48, 96, 144  # added to the scalar's id
 _EMPTY_MEMBER = 'structure_needs_at_least_one_member'
-# type, optional string bound, optional array suffix ([N], [], [<=N]), name, '=' of a constant
-_FIELD = re.compile(r'^([a-zA-Z0-9_/]+)(?:<=(\d+))?(\[(<=)?(\d*)\])?\s+([a-zA-Z0-9_]+)\s*(=)?')
 
 
 def _field(m: 're.Match[str]', package: str) -> Dict[str, Any]:
@@ -71,13 +69,7 @@ def individual_description(type_name: str, text: str) -> Dict[str, Any]:
     """One type's own description (fields only, constants and comments dropped)."""
     package = schemas.split_type_name(type_name)[0]
     fields = []
-    for line in text.splitlines():
-        line = line.split('#', 1)[0].strip()
-        if not line:
-            continue
-        m = _FIELD.match(line)
-        if m is None:
-            raise SchemaError(f'{type_name}: cannot parse field line {line!r}')
+    for m in schemas.field_lines(text, f'{type_name}: '):
         if not m.group(7):
             fields.append(_field(m, package))
     if not fields:

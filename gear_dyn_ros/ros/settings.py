@@ -10,9 +10,9 @@ from dataclasses import dataclass
 from typing import Any, List
 
 from .. import contract
+from ..contract.records import COMPRESSIONS
 from ..model import GearParams, pinion_torque, spec
 from ..model.spec import param
-from ..recording.writer import COMPRESSIONS
 from ..sensors import housing
 
 DEFAULT_TORQUE = pinion_torque(GearParams())

@@ -9,7 +9,6 @@ inner runs started inherits a marker variable, so afterwards a scan of the host'
 finds any that survived, whoever its parent became.
 """
 
-import json
 import os
 import signal
 import subprocess
@@ -18,6 +17,7 @@ import time
 import uuid
 
 from gear_dyn_ros.testing.domain import DomainClaim, is_held
+from inner_runs import assert_no_process_left, records
 import psutil
 import pytest
 
@@ -46,21 +46,6 @@ def test_start(gear_dyn_sim, i):
 WAIT_GONE_S = 120.0         # a node that got SIGTERM mid-start finishes loading, then exits
 
 
-def marked_processes(mark: str):
-    out = []
-    for proc in psutil.process_iter(['pid']):
-        try:
-            if proc.environ().get(MARK) == mark:
-                out.append(proc)
-        except (psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
-            continue
-    return out
-
-
-def records(path):
-    return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
-
-
 def inner_pytest(tmp_path, mark, env_extra, args):
     (tmp_path / 'test_inner.py').write_text(INNER)
     env = dict(os.environ, **{MARK: mark, 'RECORD': str(tmp_path / 'record.jsonl')},
@@ -73,14 +58,7 @@ def inner_pytest(tmp_path, mark, env_extra, args):
 
 
 def assert_nothing_left(mark, recs):
-    deadline = time.monotonic() + WAIT_GONE_S
-    while marked_processes(mark) and time.monotonic() < deadline:
-        time.sleep(0.2)
-    left = marked_processes(mark)
-    assert not left, [(p.pid, p.cmdline()) for p in left]
-    for rec in recs:
-        assert not psutil.pid_exists(rec['pid']) or psutil.Process(rec['pid']).status() == \
-            psutil.STATUS_ZOMBIE, rec
+    assert_no_process_left(MARK, mark, recs, WAIT_GONE_S)
     for domain in {rec['domain'] for rec in recs}:
         # free now: the lock went with its holder (another process may claim it later)
         assert not is_held(domain) or _claimed_by_someone_else(domain), domain

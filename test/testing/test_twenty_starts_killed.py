@@ -11,7 +11,6 @@ process of the inner runs inherits a marker variable, so a scan of the host's pr
 any survivor whoever its parent became; the domain locks are probed by claiming them.
 """
 
-import json
 import os
 import signal
 import subprocess
@@ -20,6 +19,7 @@ import time
 import uuid
 
 from gear_dyn_ros.testing.domain import is_held, lock_path
+from inner_runs import assert_no_process_left, mark_of, records
 import psutil
 import pytest
 
@@ -44,21 +44,6 @@ def test_start(gear_dyn_sim, i):
 '''
 GONE_S = 120.0              # a node that got SIGTERM mid-start finishes loading, then exits
 RUN_S = 1800.0
-
-
-def marked(mark):
-    out = []
-    for proc in psutil.process_iter(['pid']):
-        try:
-            if proc.environ().get(MARK) == mark:
-                out.append(proc)
-        except (psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
-            continue
-    return out
-
-
-def records(path):
-    return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
 
 
 def inner_pytest(tmp_path, mark, **env_extra):
@@ -86,37 +71,13 @@ def lock_holders(domain):
     return out
 
 
-def _mark_of(proc):
-    try:
-        return proc.environ().get(MARK)
-    except (psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
-        return None
-
-
-def _still_ours(pid, mark):
-    """False when pid is a zombie or a process without our mark; True when it is ours."""
-    try:
-        proc = psutil.Process(pid)
-        return proc.status() != psutil.STATUS_ZOMBIE and _mark_of(proc) == mark
-    except (psutil.NoSuchProcess, psutil.ZombieProcess):
-        return False
-
-
 def assert_nothing_left(mark, recs):
-    deadline = time.monotonic() + GONE_S
-    while marked(mark) and time.monotonic() < deadline:
-        time.sleep(0.2)
-    left = marked(mark)
-    assert not left, [(p.pid, p.cmdline()) for p in left]
-    for rec in recs:
-        # gone, a zombie, or its pid already reused by a process of someone else (pid_max is
-        # 32768 on many hosts, and a busy suite goes round it): no node of ours
-        assert not psutil.pid_exists(rec['pid']) or _still_ours(rec['pid'], mark) is False, rec
+    assert_no_process_left(MARK, mark, recs, GONE_S)
     for domain in sorted({rec['domain'] for rec in recs}):
         holders = lock_holders(domain)
-        assert not [p.pid for p in holders if _mark_of(p) == mark], domain
+        assert not [p.pid for p in holders if mark_of(p, MARK) == mark], domain
         # free, or held by a process of someone else that claimed the id since
-        assert not is_held(domain) or any(_mark_of(p) != mark for p in holders), domain
+        assert not is_held(domain) or any(mark_of(p, MARK) != mark for p in holders), domain
 
 
 @pytest.mark.slow
