@@ -11,6 +11,11 @@
 # machine"); the check is: every loaded run passes, each within 3x the quiet run's wall time.
 #
 # It takes the machine for 20-60 minutes: run it when nobody else needs the CPUs.
+#
+#   QUIET_WALL=<seconds> QUIET_FROM=<what> tools/suite_under_load.sh [commit]
+#
+# reuses a quiet run measured before (by this script, on a commit whose code is the same)
+# instead of run 1; the table's first row then says where that figure comes from.
 # Exit status: 0 if the check holds, 1 if not.
 set -uo pipefail
 
@@ -71,10 +76,16 @@ CPU="$(lscpu | sed -n 's/^Model name: *//p' | head -1)"
 NCPU="$(nproc)"
 ROWS=()
 ok=1
-one_run 1 0
-QUIET="$WALL"
-[ "$CODE" -eq 0 ] || ok=0
-ROWS+=("| 1 | quiet | $LOAD_BEFORE / $LOAD_AFTER | $WALL s | 1.00 | $CODE | $SUMMARY |")
+if [ -n "${QUIET_WALL:-}" ]; then
+    QUIET="$QUIET_WALL"
+    say "run 1 not repeated: quiet wall $QUIET s (${QUIET_FROM:-given})"
+    ROWS+=("| 1 | quiet (${QUIET_FROM:-given}) | - | $QUIET s | 1.00 | - | - |")
+else
+    one_run 1 0
+    QUIET="$WALL"
+    [ "$CODE" -eq 0 ] || ok=0
+    ROWS+=("| 1 | quiet | $LOAD_BEFORE / $LOAD_AFTER | $WALL s | 1.00 | $CODE | $SUMMARY |")
+fi
 for n in 2 3 4; do
     one_run "$n" 2
     ratio="$(awk -v a="$WALL" -v q="$QUIET" 'BEGIN { printf "%.2f", a / q }')"
