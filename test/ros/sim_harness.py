@@ -235,6 +235,19 @@ def spin_to(node, t: float) -> None:
         rclpy.spin_once(node, timeout_sec=0.01)
 
 
+def spin_to_hold(node, timeout: float = HANG_TIMEOUT) -> None:
+    """Spin an in-process node until it holds at its ``stop_time``.
+
+    The node says so in the work loop's pass after the last chunk: when the chunk that
+    reached ``stop_time`` used up the tick's budget (a loaded machine), that pass comes in the
+    next tick, so reaching the time (:func:`spin_to`) is not yet holding.  The time-out only
+    ends a hang."""
+    end = time.monotonic() + timeout
+    while not node.pacing.holding:
+        assert time.monotonic() < end, f'the node never held (t = {node.simulator.t} s)'
+        rclpy.spin_once(node, timeout_sec=0.01)
+
+
 def stamp_ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 

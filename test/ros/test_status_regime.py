@@ -10,7 +10,7 @@ import rclpy
 from rclpy.parameter import Parameter
 
 from gear_dyn_ros.dynamics.classify import impact_regime, NO_IMPACT, SINGLE_SIDED
-from sim_harness import fast_node, spin_to
+from sim_harness import fast_node, spin_to, spin_to_hold
 from gear_dyn_ros.ros.node.status_line import format_status
 
 
@@ -44,6 +44,7 @@ def test_the_regime_agrees_with_the_event_rates_of_its_line(ros):
         assert impacting.regime == SINGLE_SIDED == _rates_regime(impacting), \
             format_status(impacting)
         # Nothing simulated since (holding at stop_time): the regime it stopped in, no rates.
+        spin_to_hold(node)
         held = node.status()
         assert held.state == 'holding' and not any(held.event_rates.values())
         assert held.regime == SINGLE_SIDED
