@@ -197,16 +197,25 @@ def test_record_path_tells_the_truth(node):
     assert set(os.listdir(os.getcwd())) == cwd_files
 
 
+STALL_REPORTS = 20     # /diagnostics reports within which a stall must show
+
+
 def test_a_stall_stays_visible_until_a_parameter_changes(node):
     """A set whose rest state diverges in its first step stays ERROR window after window."""
     _, h, _ = node
     h.set_ok(omega_h=0.01, steps_per_period=8, lambda_e=100.0)
-    h.set_ok(stop_time=0.0)         # running (not held), so that each window tries again
+    h.set_ok(stop_time=0.0, paused=False)    # running (not held), each window tries again
+    # Reports already on their way, or windows before the first failed try, still say OK (a
+    # loaded machine delays both by more than one window): the stall must show within
+    # STALL_REPORTS reports, and from then on every report shows it.
     seen = len(h.received['diagnostics'])
-    levels = []
-    for k in range(4):
-        levels.append(_status(h, 'dynamics', seen + k).level)
-    assert levels[1:] == [DiagnosticStatus.ERROR] * 3, levels
+    levels = [_status(h, 'dynamics', seen).level]
+    while levels[-1] != DiagnosticStatus.ERROR and len(levels) < STALL_REPORTS:
+        levels.append(_status(h, 'dynamics', seen + len(levels)).level)
+    first = len(levels)
+    for k in range(3):
+        levels.append(_status(h, 'dynamics', seen + first + k).level)
+    assert levels[first - 1:] == [DiagnosticStatus.ERROR] * 4, levels
     h.set_ok(omega_h=0.5, steps_per_period=256, lambda_e=0.3)
     seen = len(h.received['diagnostics'])
     assert h.spin_until(lambda: _status(h, 'dynamics', seen).level == DiagnosticStatus.OK,
