@@ -141,6 +141,15 @@ class _StopRequest:
         if self.starting:
             raise KeyboardInterrupt
 
+    def leaving(self) -> None:
+        """Ignore further stop signals: the node has stopped in order and the process exits.
+
+        Why: at interpreter finalization Python resets every signal it handles to the
+        default, and a second SIGINT arriving then killed the process (exit -2) after a clean
+        shutdown.  An ignored signal stays ignored through finalization."""
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, signal.SIG_IGN)
+
     def log(self, node: Any) -> None:
         """The one line that says why the node stops (none when rclpy ended it)."""
         if self.signum is not None:
@@ -150,6 +159,14 @@ class _StopRequest:
 
 def main(args: Optional[List[str]] = None) -> None:
     stop = _StopRequest()               # first: a signal during start-up ends it at once
+    try:
+        _main(args, stop)
+    finally:
+        stop.leaving()
+
+
+def _main(args: Optional[List[str]], stop: _StopRequest) -> None:
+    """Help, argument and parameter checks, then the node (:func:`_run`)."""
     given = list(sys.argv if args is None else args)
     if wants_help(given):
         stop.starting = False
