@@ -1,4 +1,5 @@
-"""Shared test harness: the installed ``sim`` executable as a process, a test rclpy node.
+"""Shared test harness: the installed ``sim`` node started by the package's test kit
+(``gear_dyn_ros.testing``: :class:`SimProcess`, :func:`run_sim`), a test rclpy node.
 
 The test node subscribes to every topic of contract.TOPICS with ``raw=True`` (bytes kept
 as they arrive, deserialised later with rclpy), and talks to the node through the real
@@ -17,7 +18,7 @@ from typing import Any, Callable, Dict, List, Optional
 from gear_dyn_ros import contract
 from gear_dyn_ros.model import GearParams, PARAM_NAMES
 from gear_dyn_ros.ros.node.sim_node import message_class
-from gear_dyn_ros.testing.processes import Child, find_executable
+from gear_dyn_ros.testing.processes import find_executable
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import GetParameters, SetParameters
@@ -28,6 +29,8 @@ from rclpy.serialization import deserialize_message
 
 ROOT = Path(__file__).resolve().parents[2]
 PREFIX = Path(os.environ.get('GEAR_DYN_ROS_PREFIX', ROOT / 'install' / 'gear_dyn_ros'))
+# Where colcon installs the node (checked by test_installed_executable_exists); nodes are
+# started through the kit, whose find_executable('sim') looks it up as ``ros2 run`` does.
 SIM_EXE = PREFIX / 'lib' / 'gear_dyn_ros' / 'sim'
 NODE = '/' + contract.NODE_NAME
 # First start after a build compiles the numba kernel: be generous, this is not a timing.
@@ -38,33 +41,91 @@ HOLDING = 'holding at stop_time'
 
 
 class SimProcess:
-    """The node as a child process, output to a log file the tests can read.
+    """The installed node started by the package's own test kit, in this session's domain.
 
-    Started through gear_dyn_ros.testing (the installed executable as its lookup finds it, a
-    process group of its own, SIGTERM when this process dies, stopped at exit), in this
-    session's domain.
+    A thin wrapper over ``gear_dyn_ros.testing``: ``TestDomain(workdir, domain=<this
+    session's ROS_DOMAIN_ID>).sim(...)`` starts the node (the installed executable as the kit
+    finds it, a process group of its own, SIGTERM when this process dies) and returns once its
+    parameter services are up and its first /diagnostics arrived; the :class:`Harness` on the
+    default rclpy context, created before (so that it is matched before the node sends
+    anything), talks to it in the same domain.  The domain is the one test/conftest.py
+    claimed for the session: given to the kit, which neither claims nor releases it.
+
+    ``args`` are the node's ROS arguments (``-p name:=value``, ``--params-file``); they come
+    after the kit's parameter files and win.  The kit's own start values (paused, as fast as
+    possible, no status line) are replaced by the node's defaults, so a test that sets none of
+    them gets the node as ``ros2 run`` starts it.  ``workdir``: the kit's folder for this node
+    (its parameter files and ``sim-N/sim.log``).
     """
 
-    def __init__(self, args: List[str], log_path: Path) -> None:
-        self.log_path = log_path
-        self._child = Child(find_executable('sim') + ['--ros-args'] + args, os.environ,
-                            log_path)
-        self.proc = self._child.proc
+    def __init__(self, args: List[str], workdir: Path,
+                 start_timeout: float = START_TIMEOUT) -> None:
+        from gear_dyn_ros.testing import TestDomain
+        self.domain = TestDomain(Path(workdir), domain=session_domain())
+        try:
+            self.sim = self.domain.sim(node_start_values(), ros_args=list(args),
+                                       start_timeout=start_timeout)
+        except BaseException:
+            self.domain.close()
+            raise
+        self.proc = self.sim.child.proc
+        self.log_path = self.sim.child.log_path
 
     def log(self) -> str:
-        return self._child.log()
+        return self.sim.log()
 
     def stop(self, sig: int = signal.SIGINT, timeout: float = 30.0) -> Optional[int]:
-        """Send ``sig``; return the exit code (None if it had to be killed)."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self._child.stop(signal.SIGKILL)
-                return None
-        self._child.stop()              # the rest of its process group, the log file
-        return self.proc.returncode
+        """Send ``sig`` to the node; return its exit code (None if it had to be killed after
+        ``timeout``).  Then the kit stops what is left of its process group and closes the
+        test-kit session of this node."""
+        try:
+            if self.proc.poll() is None:
+                self.proc.send_signal(sig)
+                try:
+                    self.proc.wait(timeout)
+                except subprocess.TimeoutExpired:
+                    self.sim.child.kill()
+                    return None
+            return self.proc.returncode
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Stop the node if it still runs (kit: SIGINT, SIGTERM, SIGKILL), close the log and
+        the kit's session (idempotent)."""
+        try:
+            self.sim.child.stop()
+        finally:
+            self.domain.close()
+
+
+def session_domain() -> int:
+    """This test session's ROS_DOMAIN_ID (claimed by test/conftest.py; 0 is rmw's default)."""
+    return int(os.environ.get('ROS_DOMAIN_ID') or 0)
+
+
+def node_start_values() -> Dict[str, Any]:
+    """The node's own start values of what the kit's Sim starts differently (paused, as fast
+    as possible, no status line): the installed parameter file's, else the declared default."""
+    from gear_dyn_ros.model.params_file import default_params_file, read_ros_parameters
+    from gear_dyn_ros.testing.sim import DEFAULTS, START_DEFAULTS
+    names = ('paused',) + tuple(START_DEFAULTS)
+    shipped = read_ros_parameters(default_params_file())
+    return {n: shipped.get(n, DEFAULTS[n]) for n in names}
+
+
+def sim_command(*ros_args: str) -> List[str]:
+    """The installed node's command as the kit finds it (``find_executable('sim')``), with
+    ``ros_args`` after ``--ros-args``.  Run it with a TestDomain's ``env()``."""
+    return find_executable('sim') + ['--ros-args', *ros_args]
+
+
+def run_sim(domain, *ros_args: str, timeout: float, cwd=None) -> subprocess.CompletedProcess:
+    """Run the installed node to its exit in ``domain`` (a TestDomain such as the
+    ``gear_dyn_domain`` fixture: its environment), stdout and stderr captured as text; for a
+    start that must fail.  ``timeout`` only ends a hang."""
+    return subprocess.run(sim_command(*ros_args), env=domain.env(), capture_output=True,
+                          text=True, timeout=timeout, cwd=cwd)
 
 
 class Harness:
@@ -297,5 +358,5 @@ if __name__ == '__main__':
     print(json.dumps(subscribe_all(float(sys.argv[1]))))
 
 
-__all__ = ['Harness', 'SimProcess', 'SIM_EXE', 'raw_param', 'stamp_ns', 'wait_exit',
-           'signal']
+__all__ = ['Harness', 'SimProcess', 'SIM_EXE', 'raw_param', 'run_sim', 'sim_command',
+           'stamp_ns', 'wait_exit', 'signal']
