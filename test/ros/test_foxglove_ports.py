@@ -10,6 +10,7 @@ tried inside a private network namespace (nothing can reach it from outside).
 import json
 import os
 from pathlib import Path
+import shlex
 import shutil
 import signal
 import socket
@@ -19,9 +20,10 @@ import sys
 from diagnostic_msgs.msg import DiagnosticStatus
 from gear_dyn_ros.ros.foxglove.settings import (FoxgloveSettings, is_loopback, probe_bind,
                                                 validate_settings)
+from gear_dyn_ros.testing.processes import find_executable
 import pytest
 import rclpy
-from sim_harness import HANG_TIMEOUT, Harness, SIM_EXE, SimProcess
+from sim_harness import HANG_TIMEOUT, Harness, run_sim, SimProcess
 from test_foxglove_node import connect, free_port
 
 HERE = Path(__file__).resolve().parent
@@ -35,16 +37,18 @@ def busy_node(tmp_path_factory):
     holder.bind(('127.0.0.1', 0))
     holder.listen(1)
     busy = holder.getsockname()[1]
-    proc = SimProcess(['-p', f'foxglove_port:={busy}', '-p', 'real_time_factor:=0.2'],
-                      tmp / 'sim.log')
     h = Harness('gear_dyn_foxglove_ports_test', keys=('samples', 'diagnostics'))
+    proc = None
     try:
+        proc = SimProcess(['-p', f'foxglove_port:={busy}', '-p', 'real_time_factor:=0.2'],
+                          tmp / 'node')
         h.wait_ready()
         h.startup_status = _foxglove_status(h)   # before any test changes the port
         yield proc, h, busy
     finally:
         h.destroy()
-        proc.stop(signal.SIGINT)
+        if proc is not None:
+            proc.stop(signal.SIGINT)
         holder.close()
         rclpy.shutdown()
 
@@ -110,9 +114,8 @@ def test_port_change_through_the_protocol_itself(busy_node):
     h.set_ok(foxglove_port=0)
 
 
-def test_out_of_range_port_at_start_up_exits_with_a_message(tmp_path):
-    out = subprocess.run([str(SIM_EXE), '--ros-args', '-p', 'foxglove_port:=70000'],
-                         capture_output=True, text=True, timeout=300)
+def test_out_of_range_port_at_start_up_exits_with_a_message(gear_dyn_domain):
+    out = run_sim(gear_dyn_domain, '-p', 'foxglove_port:=70000', timeout=300)
     assert out.returncode != 0
     assert 'foxglove_port' in (out.stdout + out.stderr)
 
@@ -166,11 +169,13 @@ def _netns_available() -> bool:
 @pytest.mark.skipif(not _netns_available(), reason='needs unshare -n (root) for a private '
                     'network namespace, so that a non-loopback bind exposes nothing')
 @pytest.mark.parametrize('remote_control', [False, True])
-def test_non_loopback_host_warns_and_drops_control(remote_control, tmp_path):
-    """In a namespace with only ``lo``, bind 0.0.0.0 as a user naming another host would."""
+def test_non_loopback_host_warns_and_drops_control(remote_control, tmp_path, gear_dyn_domain):
+    """In a namespace with only ``lo``, bind 0.0.0.0 as a user naming another host would
+    (the probe starts the node the kit finds, in the test's domain, with the kit's Child)."""
+    command = json.dumps(find_executable('sim'))
     script = (f'ip link set lo up && exec {sys.executable} {HERE / "foxglove_netns_probe.py"} '
-              f'{SIM_EXE} {int(remote_control)} {tmp_path / "sim.log"}')
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE)] + sys.path))
+              f'{shlex.quote(command)} {int(remote_control)} {tmp_path / "sim.log"}')
+    env = gear_dyn_domain.env(extra={'PYTHONPATH': os.pathsep.join([str(HERE)] + sys.path)})
     out = subprocess.run(['unshare', '-n', 'sh', '-c', script], capture_output=True, text=True,
                          timeout=300, env=env)
     assert out.returncode == 0, out.stdout + out.stderr
