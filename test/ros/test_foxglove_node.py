@@ -57,17 +57,17 @@ def node(tmp_path_factory):
     rclpy.init()
     tmp = tmp_path_factory.mktemp('foxglove_node')
     port = free_port()
-    # 1/20 of real time: the Python DDS reader of the comparison keeps up with the events
-    proc = SimProcess(['-p', f'foxglove_port:={port}', '-p', f'record_path:={tmp}/',
-                       '-p', 'real_time_factor:=0.05'],
-                      tmp / 'sim.log')
     h = Harness('gear_dyn_foxglove_test')
     spectra = []                # ~/spectrum is not in contract.TOPICS: its own raw reader
     h.node.create_subscription(Float64MultiArray, NODE + '/spectrum', spectra.append, 10,
                                raw=True)
     h.spectra = spectra
-    client = None
+    proc = client = None
     try:
+        # 1/20 of real time: the Python DDS reader of the comparison keeps up with the events
+        proc = SimProcess(['-p', f'foxglove_port:={port}', '-p', f'record_path:={tmp}/',
+                           '-p', 'real_time_factor:=0.05'],
+                          tmp_path_factory.mktemp('foxglove_node_sim'))
         h.wait_ready()
         client = connect(port)
         yield proc, h, client, port
@@ -75,7 +75,8 @@ def node(tmp_path_factory):
         if client is not None:
             client.close()
         h.destroy()
-        proc.stop(signal.SIGINT)
+        if proc is not None:
+            proc.stop(signal.SIGINT)
         rclpy.shutdown()
 
 

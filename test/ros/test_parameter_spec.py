@@ -62,15 +62,19 @@ def test_parameter_table_is_generated_from_the_specification():
 
 @pytest.fixture(scope='module')
 def node_process(tmp_path_factory):
-    log = tmp_path_factory.mktemp('spec') / 'sim.log'
-    proc = SimProcess(['-p', f'paused:={OVERRIDES["paused"]}'.lower()], log)
     rclpy.init()
     h = Harness('gear_dyn_spec_test', keys=())
-    h.wait_ready()
-    yield h
-    h.destroy()
-    rclpy.shutdown()
-    wait_exit(proc, signal.SIGINT)
+    proc = None
+    try:
+        proc = SimProcess(['-p', f'paused:={OVERRIDES["paused"]}'.lower()],
+                          tmp_path_factory.mktemp('spec'))
+        h.wait_ready()
+        yield h
+    finally:
+        h.destroy()
+        rclpy.shutdown()
+        if proc is not None:
+            wait_exit(proc, signal.SIGINT)
 
 
 def test_declared_descriptors_match_the_specification(node_process):

@@ -7,7 +7,6 @@ the ROS graph (``get_publishers_info_by_topic``), from another process.
 
 from pathlib import Path
 import signal
-import subprocess
 import time
 
 from gear_dyn_ros import contract
@@ -16,7 +15,7 @@ from gear_dyn_ros.ros.node import sim_node, startup
 import pytest
 import rclpy
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
-from sim_harness import HANG_TIMEOUT, Harness, SIM_EXE, SimProcess
+from sim_harness import HANG_TIMEOUT, Harness, run_sim, SimProcess
 
 NODE = '/' + contract.NODE_NAME
 Q = 'qos_overrides.' + NODE
@@ -85,9 +84,9 @@ def test_namespace_remap_moves_the_topics():
 @pytest.mark.parametrize('arg', [f'{Q}/samples.publisher.reliability:=bogus',
                                  f'{Q}/samples.publisher.depth:=-5',
                                  f'{Q}/samples.publisher.depth:=1e12'])
-def test_the_node_exits_2_with_one_line(tmp_path: Path, arg):
-    res = subprocess.run([str(SIM_EXE), '--ros-args', '-p', arg, '-p', 'stop_time:=0.001'],
-                         capture_output=True, text=True, timeout=120, cwd=tmp_path)
+def test_the_node_exits_2_with_one_line(tmp_path: Path, gear_dyn_domain, arg):
+    res = run_sim(gear_dyn_domain, '-p', arg, '-p', 'stop_time:=0.001', timeout=120,
+                  cwd=tmp_path)
     assert res.returncode == 2, res.stderr
     lines = [line for line in res.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and arg.split(':=')[0] in lines[0], res.stderr
@@ -96,14 +95,15 @@ def test_the_node_exits_2_with_one_line(tmp_path: Path, arg):
 
 def test_overrides_reach_the_publishers_without_a_false_warning(tmp_path: Path):
     rclpy.init()
-    proc = SimProcess(['-p', f'{Q}/samples.publisher.depth:=200',
-                       '-p', f'{Q}/mesh_state.publisher.durability:=transient_local',
-                       '-p', f'{Q}/mesh_force.publisher.reliability:=best_effort',
-                       '-p', 'qos_overrides./nope.publisher.depth:=5',
-                       '-p', 'real_time_factor:=0.0', '-p', 'paused:=true'],
-                      tmp_path / 'sim.log')
     h = Harness('gear_dyn_qos_test', keys=('diagnostics',))
+    proc = code = None
     try:
+        proc = SimProcess(['-p', f'{Q}/samples.publisher.depth:=200',
+                           '-p', f'{Q}/mesh_state.publisher.durability:=transient_local',
+                           '-p', f'{Q}/mesh_force.publisher.reliability:=best_effort',
+                           '-p', 'qos_overrides./nope.publisher.depth:=5',
+                           '-p', 'real_time_factor:=0.0', '-p', 'paused:=true'],
+                          tmp_path / 'node')
         h.wait_ready()
 
         def offered(topic):
@@ -123,7 +123,8 @@ def test_overrides_reach_the_publishers_without_a_false_warning(tmp_path: Path):
             time.sleep(0.1)
     finally:
         h.destroy()
-        code = proc.stop(signal.SIGINT)
+        if proc is not None:
+            code = proc.stop(signal.SIGINT)
         rclpy.shutdown()
     assert code == 0, proc.log()[-2000:]
     warning = next(line for line in proc.log().splitlines() if 'unknown parameter(s)' in line)
