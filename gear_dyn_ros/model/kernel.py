@@ -265,7 +265,13 @@ def rhs(y, p, dy):
     rhs_side(y, p, frozen(p), dy, gate.STATE)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
+# rhs_side and _rk4_free are called, not inlined: split_step takes them seven times, and numba's
+# IR-level inlining re-types the caller after each copy (every copy expands derivative,
+# mesh_terms, the gate and the bearing forces), which made the first compilation of integrate
+# take about 8 minutes.  As calls they compile once; split_step is the rare path, and without
+# fast-math a call computes the same bits as an inlined copy.  The every-step path (_rk4,
+# rhs_trig in integrate) stays inlined: as a call it ran about 30 % slower.
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def rhs_side(y, p, q, dy, side):
     """:func:`rhs` with the coefficients given (q = frozen(p)) and a region's law (gate.py)."""
     rhs_trig(y, q, math.cos(y[PHI]), math.sin(y[PHI]), dy, cycle_terms(y[MESH], p),
@@ -463,7 +469,7 @@ def _outputs(ta, tb, ya, da, yb, db, p, run, out, pos, tmp, dtmp):
     return k_next, n_s, n_p, n_e
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _rk4_free(ya, da, hs, p, q, w, k_out, side):
     """RK4 over a sub-step of any length from ya: stage phases from libm (not rotation)."""
     phi = ya[PHI]
