@@ -55,18 +55,24 @@ class SimProcess:
     after the kit's parameter files and win.  The kit's own start values (paused, as fast as
     possible, no status line) are replaced by the node's defaults, so a test that sets none of
     them gets the node as ``ros2 run`` starts it.  ``workdir``: the kit's folder for this node
-    (its parameter files and ``sim-N/sim.log``).
+    (its parameter files and ``sim-N/sim.log``).  ``domain``: instead, a TestDomain of the
+    caller's (``gear_dyn_domain``) to start the node in, for a test without a Harness; the
+    caller closes it.
     """
 
-    def __init__(self, args: List[str], workdir: Path,
+    def __init__(self, args: List[str], workdir: Optional[Path] = None, *, domain=None,
                  start_timeout: float = START_TIMEOUT) -> None:
         from gear_dyn_ros.testing import TestDomain
-        self.domain = TestDomain(Path(workdir), domain=session_domain())
+        if (workdir is None) == (domain is None):
+            raise TypeError('SimProcess: a workdir (the session domain) or a domain')
+        self._own = domain is None
+        self.domain = TestDomain(Path(workdir), domain=session_domain()) if self._own \
+            else domain
         try:
             self.sim = self.domain.sim(node_start_values(), ros_args=list(args),
                                        start_timeout=start_timeout)
         except BaseException:
-            self.domain.close()
+            self._close_domain()
             raise
         self.proc = self.sim.child.proc
         self.log_path = self.sim.child.log_path
@@ -96,6 +102,10 @@ class SimProcess:
         try:
             self.sim.child.stop()
         finally:
+            self._close_domain()
+
+    def _close_domain(self) -> None:
+        if self._own:
             self.domain.close()
 
 

@@ -68,16 +68,17 @@ def run_paused_subscriber(tmp_path, extra_args=(), pause_s: float = PAUSE_S):
     mid-run (a descheduled process: its DDS threads too), so the blocks sent meanwhile reach
     it only as repairs from the node's history.
     """
-    proc = SimProcess(['-p', 'chunk_duration:=0.001', '-p', 'real_time_factor:=1.0',
-                       '-p', 'paused:=true', '-p', f'stop_time:={STOP}',
-                       '-p', 'status_period:=0.0', '-p', 'live_rate:=0.0', *extra_args],
-                      tmp_path / 'sim.log')
     sub = subprocess.Popen([sys.executable, str(HERE / 'history_subscriber.py'),
                             str(contract.CHUNK_DEPTH)], stdin=subprocess.PIPE,
                            stdout=subprocess.PIPE, text=True)
     rclpy.init()
     h = Harness('gear_dyn_history_test', keys=('diagnostics',))
+    proc = None
     try:
+        proc = SimProcess(['-p', 'chunk_duration:=0.001', '-p', 'real_time_factor:=1.0',
+                           '-p', 'paused:=true', '-p', f'stop_time:={STOP}',
+                           '-p', 'status_period:=0.0', '-p', 'live_rate:=0.0', *extra_args],
+                          tmp_path / 'node')
         h.wait_ready()
         assert sub.stdout.readline().strip() == 'ready'
         h.set_ok(paused=False)
@@ -102,7 +103,8 @@ def run_paused_subscriber(tmp_path, extra_args=(), pause_s: float = PAUSE_S):
             sub.kill()
         h.destroy()
         try:
-            wait_exit(proc, signal.SIGINT)
+            if proc is not None:
+                wait_exit(proc, signal.SIGINT)
         finally:
             rclpy.shutdown()
 

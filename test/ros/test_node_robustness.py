@@ -29,7 +29,7 @@ import rclpy
 from rcl_interfaces.srv import DescribeParameters
 from rclpy.context import Context
 from rclpy.parameter import Parameter
-from sim_harness import HANG_TIMEOUT, Harness, SIM_EXE, SimProcess, START_TIMEOUT
+from sim_harness import HANG_TIMEOUT, Harness, run_sim, SimProcess, START_TIMEOUT
 from std_srvs.srv import Trigger
 
 LIVE_CLASSES = (GearParams, NodeSettings)
@@ -63,17 +63,21 @@ def node(tmp_path_factory):
     # Stepped (_streaming): the extremes (200 kHz sample rate, 100 000 steps per period)
     # stream a few chunks at a time, so a Python subscriber on a loaded machine never has to
     # drain hundreds of MB/s, and nothing depends on how fast the machine is.
-    proc = SimProcess(['-p', 'omega_h:=0.5', '-p', 'real_time_factor:=0.0',
-                       '-p', 'paused:=true'], tmp / 'sim.log')
     rclpy.init()
     h = Harness('gear_dyn_robust_test', keys=('samples', 'diagnostics'))
+    proc = None
     try:
+        # The kit's folder (parameter files, log) is not ``tmp``, which the record_path test
+        # lists.
+        proc = SimProcess(['-p', 'omega_h:=0.5', '-p', 'real_time_factor:=0.0',
+                           '-p', 'paused:=true'], tmp_path_factory.mktemp('robust_sim'))
         h.wait_ready()
         yield proc, h, tmp
     finally:
         h.destroy()
         rclpy.shutdown()
-        proc.stop(signal.SIGINT)
+        if proc is not None:
+            proc.stop(signal.SIGINT)
 
 
 def _plain(value):
@@ -177,7 +181,7 @@ def test_record_path_tells_the_truth(node):
         (result,) = h.set(record_path=bad)
         assert not result.successful and word in result.reason, (bad, result.reason)
     assert not (tmp / ('n' * 10)).exists() and sorted(p.name for p in tmp.iterdir()) == \
-        sorted(['a_file', 'sim.log'])                   # nothing was created
+        ['a_file']                                      # nothing was created
     assert h.get(['record_path'])['record_path'] == ''
     start = h.node.create_client(Trigger, contract.NODE + '/start_recording')
     stop = h.node.create_client(Trigger, contract.NODE + '/stop_recording')
@@ -225,9 +229,9 @@ def test_a_stall_stays_visible_until_a_parameter_changes(node):
 
 # -- start-up -----------------------------------------------------------------------------------
 
-def _start(args, tmp: Path, timeout: float = 120.0) -> subprocess.CompletedProcess:
-    return subprocess.run([str(SIM_EXE), '--ros-args', *args, '-p', 'stop_time:=0.001'],
-                          capture_output=True, text=True, timeout=timeout, cwd=tmp)
+def _start(domain, args, tmp: Path, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    """The installed node as the kit finds it, in the test's domain, run to its exit."""
+    return run_sim(domain, *args, '-p', 'stop_time:=0.001', timeout=timeout, cwd=tmp)
 
 
 @pytest.mark.parametrize('content, word', [
@@ -238,27 +242,28 @@ def _start(args, tmp: Path, timeout: float = 120.0) -> subprocess.CompletedProce
     ('gear_dyn: [1, 2\n', 'YAML'),
     ('- just\n- a list\n', 'ros__parameters'),
 ])
-def test_bad_parameter_files_exit_2_with_the_reason(tmp_path, content, word):
+def test_bad_parameter_files_exit_2_with_the_reason(tmp_path, gear_dyn_domain, content, word):
     path = tmp_path / 'p.yaml'
     path.write_text(content)
-    res = _start(['--params-file', str(path)], tmp_path)
+    res = _start(gear_dyn_domain, ['--params-file', str(path)], tmp_path)
     assert res.returncode == 2, res.stderr
     assert word in res.stderr and 'Traceback' not in res.stderr, res.stderr
 
 
 @pytest.mark.parametrize('which', ['missing', 'directory'])
-def test_missing_or_directory_parameter_file_exits_2(tmp_path, which):
+def test_missing_or_directory_parameter_file_exits_2(tmp_path, gear_dyn_domain, which):
     path = tmp_path / 'nope.yaml' if which == 'missing' else tmp_path
-    res = _start(['--params-file', str(path)], tmp_path)
+    res = _start(gear_dyn_domain, ['--params-file', str(path)], tmp_path)
     assert res.returncode == 2 and 'Traceback' not in res.stderr, res.stderr
     assert ('no such file' if which == 'missing' else 'directory') in res.stderr
 
 
-def test_unknown_keys_are_named_in_a_warning(tmp_path):
+def test_unknown_keys_are_named_in_a_warning(tmp_path, gear_dyn_domain):
     path = tmp_path / 'p.yaml'
     path.write_text('gear_dyn:\n  ros__parameters:\n    omega_hh: 1.6\n')
+    # A domain of the test's own: the module's node, also /gear_dyn, lives in the session's.
     proc = SimProcess(['--params-file', str(path), '-p', 'no_such:=1', '-p', 'paused:=true'],
-                      tmp_path / 'sim.log')
+                      domain=gear_dyn_domain)
     try:
         deadline = time.monotonic() + START_TIMEOUT
         while 'unknown parameter(s)' not in proc.log() and proc.proc.poll() is None \

@@ -34,14 +34,16 @@ def live(tmp_path_factory):
     args = []
     for k, v in OVERRIDES.items():
         args += ['-p', f'{k}:={v}']
-    proc = SimProcess(args, tmp / 'sim.log')
     h = Harness('gear_dyn_rt_test', keys=('samples', 'clock', 'diagnostics'))
+    proc = None
     try:
+        proc = SimProcess(args, tmp / 'node')
         h.wait_ready()
         yield proc, h
     finally:
         h.destroy()
-        proc.stop(signal.SIGINT)
+        if proc is not None:
+            proc.stop(signal.SIGINT)
         rclpy.shutdown()
 
 
