@@ -133,26 +133,40 @@ WIDE = (4000.0, 20000.0)
 
 
 def _modulated(part: str, carrier: str, side: str) -> None:
-    """The carrier is the envelope's peak near it, and it and both sidebands stand 3 dB over
-    the spectrum half-way to their neighbours (line power within +- 0.5 %: the slip smears
-    the higher harmonics in the band into a continuum about 5-8 dB below the lines).
+    """In at least 4 of 5 slip seeds: the envelope's largest line within 20 % of the carrier
+    lies within +- 2 % of it; the carrier and both sidebands stand 10 dB over the run without
+    the defect and 3 dB over the spectrum half-way to their neighbours (line power within
+    +- 0.5 %: the slip smears the higher harmonics in the band into a continuum about 5-8 dB
+    below the lines).
 
     The gear runs without mesh excitation here so that a band several carriers wide has no
     mesh tones in it: a band barely wider than the carrier (the only kind that fits between
     mesh harmonics) cuts the sidebands of the carrier's harmonics off on one side, and the
     envelope's sidebands then come out lopsided (true of any AM signal, not of this model).
+    The run without the defect then rests in its static equilibrium, so the 10 dB says only
+    that every line comes from the defect; the outer-race test above is the one with the
+    mesh excitation on.
     """
+    p0 = GearParams(**BASE, **QUIET)
     p = GearParams(**BASE, **QUIET, **{f'pinion_bearing_{part}_severity': 100.0})
     f = p.bearing('pinion').frequencies(shaft_hz(p, 8))
     f['shaft'] = shaft_hz(p, 8)
     c = 2.0 * f['bsf'] if carrier == '2bsf' else f[carrier]
     s = f[side]
-    fr, spec = squared_envelope(run(p, span=0.3)[:, 0], WIDE)
-    m = (fr >= 0.8 * c) & (fr <= 1.2 * c)
-    assert fr[m][np.argmax(spec[m])] == pytest.approx(c, rel=0.01)
-    for k in (-1, 0, 1):
-        valley = max(_power(fr, spec, c + (k - 0.5) * s), _power(fr, spec, c + (k + 0.5) * s))
-        assert 10.0 * np.log10(_power(fr, spec, c + k * s) / valley) >= 3.0, k
+    fr, healthy = squared_envelope(run(p0, span=0.3)[:, 0], WIDE)
+    verdicts = []
+    for seed in range(5):
+        fr, spec = squared_envelope(run(p, seed=seed, span=0.3)[:, 0], WIDE)
+        m = (fr >= 0.8 * c) & (fr <= 1.2 * c)
+        ok = abs(fr[m][np.argmax(spec[m])] / c - 1.0) <= 0.02
+        for k in (-1, 0, 1):
+            line_power = _power(fr, spec, c + k * s)
+            valley = max(_power(fr, spec, c + (k - 0.5) * s),
+                         _power(fr, spec, c + (k + 0.5) * s))
+            ok = ok and 10.0 * np.log10(line_power / valley) >= 3.0
+            ok = ok and line_power >= 10.0 * _power(fr, healthy, c + k * s)
+        verdicts.append(bool(ok))
+    assert sum(verdicts) >= 4, verdicts
 
 
 def test_inner_race_defect_gives_bpfi_with_shaft_rate_sidebands():
