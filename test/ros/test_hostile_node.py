@@ -23,7 +23,7 @@ from hypothesis import given, HealthCheck, Phase, settings, strategies as st
 from gear_dyn_ros.ros.node.scenario_driver import LIVE_WAIT_S, STARTUP_TIMEOUT_S
 import pytest
 import rclpy
-from sim_harness import HANG_TIMEOUT, Harness, SIM_EXE, SimProcess
+from sim_harness import HANG_TIMEOUT, Harness, sim_command, SimProcess
 
 SLOW_OK = [HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
            HealthCheck.data_too_large, HealthCheck.large_base_example]
@@ -34,12 +34,18 @@ STARTUP_BOUND_S = 5.0
 LIVE_BOUND_S = 1.0
 
 
-def _start(args, tmp: Path) -> subprocess.Popen:
-    return subprocess.Popen([str(SIM_EXE), '--ros-args', *args, '-p', 'stop_time:=0.001'],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp)
+def _popen(domain, args, tmp: Path) -> subprocess.Popen:
+    """The installed node as the kit finds it, in the test's domain (``gear_dyn_domain``),
+    stdout and stderr piped apart."""
+    return subprocess.Popen(sim_command(*args), env=domain.env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=tmp)
 
 
-def _beside_plain(proc: subprocess.Popen, tmp: Path, timeout: float = 120.0):
+def _start(domain, args, tmp: Path) -> subprocess.Popen:
+    return _popen(domain, [*args, '-p', 'stop_time:=0.001'], tmp)
+
+
+def _beside_plain(domain, proc: subprocess.Popen, tmp: Path, timeout: float = 120.0):
     """(stderr, wall seconds, bound) of ``proc``, run beside a start with a plain bad
     scenario (refused after one line of validation) begun at the same moment.
 
@@ -50,7 +56,7 @@ def _beside_plain(proc: subprocess.Popen, tmp: Path, timeout: float = 120.0):
     plain = tmp / 'plain.yaml'
     plain.write_text('duration: 1\ntimeline:\n  omega_x: []\n')
     start = time.monotonic()
-    procs = [proc, _start(['-p', f'scenario:={plain}'], tmp)]
+    procs = [proc, _start(domain, ['-p', f'scenario:={plain}'], tmp)]
     seconds, errs = [], []
     for p in procs:
         errs.append(p.communicate(timeout=timeout)[1])
@@ -69,11 +75,12 @@ def _refusals(stderr: str):
 @settings(max_examples=4, deadline=None, suppress_health_check=SLOW_OK,
           phases=NO_SHRINK)
 @given(case=cases(SCENARIO_HEAD))
-def test_a_hostile_scenario_at_start_up_exits_2_naming_the_file(tmp_path_factory, case):
+def test_a_hostile_scenario_at_start_up_exits_2_naming_the_file(tmp_path_factory,
+                                                                gear_dyn_domain, case):
     tmp = tmp_path_factory.mktemp('startup')
     path = materialize(tmp, case)
-    proc = _start(['-p', f'scenario:={path}'], tmp)
-    stderr, seconds, bound = _beside_plain(proc, tmp)
+    proc = _start(gear_dyn_domain, ['-p', f'scenario:={path}'], tmp)
+    stderr, seconds, bound = _beside_plain(gear_dyn_domain, proc, tmp)
     assert proc.returncode == 2, stderr[-2000:]
     assert seconds < bound, (seconds, bound)
     (message,) = _refusals(stderr)
@@ -83,11 +90,12 @@ def test_a_hostile_scenario_at_start_up_exits_2_naming_the_file(tmp_path_factory
 @settings(max_examples=2, deadline=None, suppress_health_check=SLOW_OK,
           phases=NO_SHRINK)
 @given(st.lists(cases(PARAMS_HEAD), min_size=1, max_size=4))
-def test_hostile_parameter_files_at_start_up_exit_2_naming_each(tmp_path_factory, many):
+def test_hostile_parameter_files_at_start_up_exit_2_naming_each(tmp_path_factory,
+                                                                gear_dyn_domain, many):
     tmp = tmp_path_factory.mktemp('params')
     paths = [materialize(tmp, case, f'p{i}.yaml') for i, case in enumerate(many)]
-    proc = _start([x for p in paths for x in ('--params-file', p)], tmp)
-    stderr, seconds, bound = _beside_plain(proc, tmp)
+    proc = _start(gear_dyn_domain, [x for p in paths for x in ('--params-file', p)], tmp)
+    stderr, seconds, bound = _beside_plain(gear_dyn_domain, proc, tmp)
     assert proc.returncode == 2, stderr[-2000:]
     assert seconds < bound, (seconds, bound)
     messages = _refusals(stderr)
@@ -113,11 +121,11 @@ GOOD = 'duration: 5.0\ntimeline:\n  omega_h:\n    - {t: 0.0, ramp_to: 0.6, over:
           phases=NO_SHRINK)
 @given(st.one_of(cases(SCENARIO_HEAD), st.just(('good', GOOD.encode(), None))),
        st.sampled_from([signal.SIGINT, signal.SIGTERM]), st.floats(0.0, 1.5))
-def test_a_signal_during_start_up_is_answered(tmp_path_factory, case, sig, delay):
+def test_a_signal_during_start_up_is_answered(tmp_path_factory, gear_dyn_domain, case, sig,
+                                              delay):
     tmp = tmp_path_factory.mktemp('signal')
     path = materialize(tmp, case)
-    proc = subprocess.Popen([str(SIM_EXE), '--ros-args', '-p', f'scenario:={path}'],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp)
+    proc = _popen(gear_dyn_domain, ['-p', f'scenario:={path}'], tmp)
     try:
         deadline = time.monotonic() + 60.0
         while proc.poll() is None and not _main_started(proc.pid) \
@@ -127,7 +135,7 @@ def test_a_signal_during_start_up_is_answered(tmp_path_factory, case, sig, delay
         if proc.poll() is None:
             proc.send_signal(sig)
         # what a whole start and refusal costs right now bounds the way out after a signal
-        err, answered, bound = _beside_plain(proc, tmp, timeout=30.0)
+        err, answered, bound = _beside_plain(gear_dyn_domain, proc, tmp, timeout=30.0)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -153,17 +161,19 @@ def live(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('live')
     running = tmp / 'running.yaml'
     running.write_text(RUNNING)
-    proc = SimProcess(['-p', 'omega_h:=0.5', '-p', 'real_time_factor:=0.2',
-                       '-p', f'scenario:={running}'], tmp / 'sim.log')
     rclpy.init()
     h = Harness('gear_dyn_hostile_test', keys=('clock',))
+    proc = None
     try:
+        proc = SimProcess(['-p', 'omega_h:=0.5', '-p', 'real_time_factor:=0.2',
+                           '-p', f'scenario:={running}'], tmp / 'node')
         h.wait_ready()
         yield proc, h, tmp, str(running)
     finally:
         h.destroy()
         rclpy.shutdown()
-        proc.stop(signal.SIGINT)
+        if proc is not None:
+            proc.stop(signal.SIGINT)
 
 
 def _ticks(h: Harness) -> int:

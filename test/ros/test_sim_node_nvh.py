@@ -27,8 +27,8 @@ from rcl_interfaces.msg import ParameterEvent
 import rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from sim_harness import (fast_node, Harness, NODE, SIM_EXE, SimProcess, signal, spin_to,
-                         stamp_ns, START_TIMEOUT)
+from sim_harness import (fast_node, Harness, NODE, run_sim, SIM_EXE, SimProcess, signal,
+                         spin_to, stamp_ns, START_TIMEOUT)
 
 SCENARIO = """\
 name: test_ramp
@@ -86,44 +86,49 @@ class Session:
         (tmp / 'bad.yaml').write_text(BAD)
         (tmp / 'live.yaml').write_text(LIVE)
         self.mcap = tmp / 'run.mcap'
-        self.proc = SimProcess(['-p', f'scenario:={self.path}', '-p', 'paused:=true',
-                                '-p', 'real_time_factor:=0.0', '-p', f'stop_time:={MID}',
-                                '-p', 'status_period:=0.0', '-p', f'record_path:={self.mcap}'],
-                               tmp / 'sim.log')
         rclpy.init()
         self.h = Harness('gear_dyn_nvh_test')
         self.events = []
         self.event_sub = self.h.node.create_subscription(
             ParameterEvent, '/parameter_events', self.events.append,
             QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE))
-        self.h.wait_ready()
-        self._wait_parameter_events_flow()
-        self.start_omega_h = self.h.get(['omega_h'])['omega_h']
-        self.h.set_ok(paused=False)
-        _wait_holding(self.h, MID)
-        self._one_more_diagnostics()        # one more diagnostics message while holding
-        self.mid = [_ground_truth(m) for m in self.h.messages('diagnostics')
-                    if stamp_ns(m.header.stamp) >= round(MID * 1e9)]
-        self.h.set_ok(stop_time=END)
-        _wait_holding(self.h, END)
-        self._one_more_diagnostics()
-        n_diag = len(self.h.messages('diagnostics'))
-        self.end = [_ground_truth(m) for m in self.h.messages('diagnostics')
-                    if stamp_ns(m.header.stamp) >= round(END * 1e9)]
-        self.end_omega_h = self.h.get(['omega_h'])['omega_h']
-        self.bad = self.h.set(scenario=str(tmp / 'bad.yaml'))[0]
-        self.after_bad = self.h.get(['omega_h', 'scenario'])
-        self.live = self.h.set(scenario=str(tmp / 'live.yaml'))[0]
-        self.h.set_ok(stop_time=LIVE_STOP)
-        _wait_holding(self.h, LIVE_STOP)
-        self._one_more_diagnostics()
-        self.live_omega_h = self.h.get(['omega_h'])['omega_h']
-        self.live_truth = [_ground_truth(m) for m in self.h.messages('diagnostics', n_diag)
-                           if stamp_ns(m.header.stamp) >= round(LIVE_STOP * 1e9)]
-        self.code = self.proc.stop(signal.SIGINT)
-        self.log = self.proc.log()
-        self.h.destroy()
-        rclpy.shutdown()
+        self.proc = None
+        try:
+            self.proc = SimProcess(
+                ['-p', f'scenario:={self.path}', '-p', 'paused:=true',
+                 '-p', 'real_time_factor:=0.0', '-p', f'stop_time:={MID}',
+                 '-p', 'status_period:=0.0', '-p', f'record_path:={self.mcap}'], tmp / 'node')
+            self.h.wait_ready()
+            self._wait_parameter_events_flow()
+            self.start_omega_h = self.h.get(['omega_h'])['omega_h']
+            self.h.set_ok(paused=False)
+            _wait_holding(self.h, MID)
+            self._one_more_diagnostics()        # one more diagnostics message while holding
+            self.mid = [_ground_truth(m) for m in self.h.messages('diagnostics')
+                        if stamp_ns(m.header.stamp) >= round(MID * 1e9)]
+            self.h.set_ok(stop_time=END)
+            _wait_holding(self.h, END)
+            self._one_more_diagnostics()
+            n_diag = len(self.h.messages('diagnostics'))
+            self.end = [_ground_truth(m) for m in self.h.messages('diagnostics')
+                        if stamp_ns(m.header.stamp) >= round(END * 1e9)]
+            self.end_omega_h = self.h.get(['omega_h'])['omega_h']
+            self.bad = self.h.set(scenario=str(tmp / 'bad.yaml'))[0]
+            self.after_bad = self.h.get(['omega_h', 'scenario'])
+            self.live = self.h.set(scenario=str(tmp / 'live.yaml'))[0]
+            self.h.set_ok(stop_time=LIVE_STOP)
+            _wait_holding(self.h, LIVE_STOP)
+            self._one_more_diagnostics()
+            self.live_omega_h = self.h.get(['omega_h'])['omega_h']
+            self.live_truth = [_ground_truth(m) for m in self.h.messages('diagnostics', n_diag)
+                               if stamp_ns(m.header.stamp) >= round(LIVE_STOP * 1e9)]
+            self.code = self.proc.stop(signal.SIGINT)
+            self.log = self.proc.log()
+        finally:
+            if self.proc is not None:
+                self.proc.close()       # a start or a step that failed: the kit stops it
+            self.h.destroy()
+            rclpy.shutdown()
         self.reference()
 
     def _wait_parameter_events_flow(self) -> None:
@@ -330,18 +335,16 @@ def test_ground_truth_metadata_in_the_recording(session):
     assert float(second['scenario_started_at_s']) == pytest.approx(END, abs=1e-4)
 
 
-def test_bad_scenario_at_startup_exits_2_naming_the_line(tmp_path):
+def test_bad_scenario_at_startup_exits_2_naming_the_line(tmp_path, gear_dyn_domain):
     bad = tmp_path / 'bad.yaml'
     bad.write_text(BAD)
-    out = subprocess.run([str(SIM_EXE), '--ros-args', '-p', f'scenario:={bad}'],
-                         capture_output=True, text=True, timeout=300)
+    out = run_sim(gear_dyn_domain, '-p', f'scenario:={bad}', timeout=300)
     assert out.returncode == 2, out.stdout + out.stderr
     assert f'{bad}:6: unknown parameter' in out.stderr
 
 
-def test_a_shipped_scenario_resolves_by_name(tmp_path):
-    out = subprocess.run([str(SIM_EXE), '--ros-args', '-p', 'scenario:=no_such_scenario'],
-                         capture_output=True, text=True, timeout=300)
+def test_a_shipped_scenario_resolves_by_name(gear_dyn_domain):
+    out = run_sim(gear_dyn_domain, '-p', 'scenario:=no_such_scenario', timeout=300)
     assert out.returncode == 2 and 'run_up.yaml' in out.stderr, out.stderr
 
 

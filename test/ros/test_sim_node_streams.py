@@ -89,10 +89,14 @@ class Run:
         params_file = tmp / 'override.yaml'
         params_file.write_text(
             f'gear_dyn:\n  ros__parameters:\n    bearing_damping_ratio: {FILE_DAMPING}\n')
-        self.proc = SimProcess(
-            ['--params-file', str(params_file), '-p', 'real_time_factor:=0.0',
-             '-p', 'paused:=true', '-p', f'live_rate:={LIVE_RATE}'], tmp / 'sim.log')
         self.h = Harness()
+        try:
+            self.proc = SimProcess(
+                ['--params-file', str(params_file), '-p', 'real_time_factor:=0.0',
+                 '-p', 'paused:=true', '-p', f'live_rate:={LIVE_RATE}'], tmp / 'node')
+        except BaseException:
+            self.h.destroy()
+            raise
         self.h.wait_ready()
         self.params = self.h.gear_params()
         self.initial = self.h.get(['pinion_mass', 'mesh_stiffness', 'bearing_damping_ratio',
