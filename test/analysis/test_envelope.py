@@ -87,3 +87,53 @@ def test_band_parsing():
             envelope.parse_band(bad)
     assert math.isclose(envelope.shaft_rates(np.array([0.0, 2.0]),
                                              {'s': np.array([0.0, 8 * math.pi])})['s'], 2.0)
+
+
+def test_mesh_lines_removed_leave_the_rest_untouched():
+    """A steady mesh's harmonics (whole cycles in the record) go; a tone between them stays."""
+    n = 51200
+    mesh = 8 * 925.0                     # 7400 Hz: whole cycles in the 1 s record
+    t = np.arange(n) / FS
+    periodic = sum(np.cos(2 * np.pi * k * mesh * t + k) / k for k in range(1, 4))
+    tone = 0.3 * np.sin(2 * np.pi * 5000.0 * t)
+    out = envelope.without_mesh_lines(periodic + tone, FS, mesh)
+    assert np.max(np.abs(out - tone)) <= 1e-9
+    assert np.max(np.abs(envelope.without_mesh_lines(tone, FS, 0.0) - tone)) <= 1e-12
+
+
+def test_periodic_mesh_impacts_do_not_hide_a_bearing_defect():
+    """Mesh impacts (strictly periodic, 5x stronger, ringing another resonance) next to a
+    slipping outer-race defect: with the mesh lines removed the diagnosis finds BPFO; a
+    synchronous average subtracted from the same signal (independent: per-cycle folding on
+    the exact mesh period) leaves the same envelope line."""
+    rng = np.random.default_rng(4)
+    n = int(FS)
+    shaft = {'pinion': 925.0, 'gear': 180.5}
+    fr = DEFAULT_BEARING.frequencies(shaft['gear'])
+    bearing = _ringing_impulses(fr['bpfo'], n, rng, f_res=12000.0)
+    period = int(round(FS / 400.0))          # a 400 Hz impact train: 128 samples per period
+    impacts = np.zeros(2 * n)
+    impacts[::period] = 5.0
+    b, a = signal.iirpeak(6000.0, 30.0, FS)
+    gear = signal.lfilter(b, a, impacts)[n:] * 50.0     # the filter's start transient dropped
+    x = bearing + gear + rng.normal(0, 0.3, n)
+    chans = {'gear_accel_x': x, 'pinion_accel_x': rng.normal(0, 0.3, n)}
+    values = {'gear_bearing_outer_severity': 50.0}
+    rep, _ = envelope.diagnose(chans, FS, shaft, values, mesh_hz=400.0)
+    g = rep['gear']
+    assert g['diagnosis'] == 'outer' and g['agrees'], g['found']
+    assert g['mesh_lines_removed_hz'] == 400.0
+    # Independent: subtract the synchronous average (fold on the 128-sample period).
+    cycles = n // period
+    avg = x[:cycles * period].reshape(cycles, period).mean(axis=0)
+    resid = x - np.resize(avg, n)
+    band = tuple(g['band_hz'])
+    sos = signal.butter(4, np.asarray(band) / (FS / 2), 'bandpass', output='sos')
+    e = np.abs(signal.hilbert(signal.sosfiltfilt(sos, resid))) ** 2
+    spec = np.abs(np.fft.rfft(e - e.mean()))
+    f = np.fft.rfftfreq(n, 1 / FS)
+    m = (f >= 0.5 * fr['bpfo']) & (f <= 5 * fr['bpfo'])
+    assert abs(f[m][np.argmax(spec[m])] / fr['bpfo'] - 1) <= 0.02
+    # Without the removal the mesh impacts win the kurtogram and the defect is missed.
+    rep, _ = envelope.diagnose(chans, FS, shaft, values)
+    assert rep['gear']['diagnosis'] == 'healthy' and rep['gear']['mesh_lines_removed_hz'] is None

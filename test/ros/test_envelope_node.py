@@ -67,8 +67,9 @@ def test_analyze_names_the_bearing_and_bpfo(analysed):
 
 
 def test_bpfo_is_the_largest_envelope_line_of_the_recorded_channel(analysed):
-    """Independent: the recorded DAQ channel the report chose, in its band, scipy's Hilbert
-    envelope, numpy's FFT; the largest line in 0.5-5 x BPFO lies within 2 % of BPFO."""
+    """Independent: the recorded DAQ channel the report chose, without the mesh lines, in its
+    band, scipy's Hilbert envelope, numpy's FFT; the largest line in 0.5-5 x BPFO lies within
+    2 % of BPFO."""
     path, _, report, _ = analysed
     b = report['envelope']['bearings'][FAULTY]
     with RunReader(str(path)) as run:
@@ -80,6 +81,13 @@ def test_bpfo_is_the_largest_envelope_line_of_the_recorded_channel(analysed):
     f = np.fft.rfftfreq(x.size, 1 / fs)
     lo, hi = b['band_hz']
     spec[(f < lo) | (f > hi)] = 0
+    # The mesh's discrete lines, removed before the band is chosen (+-1 % of each harmonic of
+    # the mesh rate, z2 = 41 times the gear shaft's measured rate).
+    mesh = b['mesh_lines_removed_hz']
+    assert mesh == pytest.approx(41 * report['envelope']['bearings']['gear']['shaft_hz'],
+                                 rel=1e-9)
+    for k in range(1, int(f[-1] / mesh) + 2):
+        spec[np.abs(f - k * mesh) <= 0.01 * mesh] = 0
     e2 = np.abs(signal.hilbert(np.fft.irfft(spec, x.size))) ** 2
     ses = np.abs(np.fft.rfft(e2 - e2.mean()))
     bpfo = b['defects']['outer']['frequency_hz']

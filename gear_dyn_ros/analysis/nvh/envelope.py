@@ -5,6 +5,12 @@ so the defect rate shows up not in the spectrum of the acceleration but in the s
 its envelope in a resonance band.  Steps (Randall & Antoni, "Rolling element bearing
 diagnostics - a tutorial", MSSP 25 (2011), section 3):
 
+0. the gear mesh's discrete lines removed (every mesh harmonic's spectrum within MESH_NOTCH of
+   it set to zero, at the mesh rate measured from the shaft angles): the gear's own periodic
+   impacts are more impulsive than a bearing's and would win the kurtogram and fill the
+   envelope with mesh-rate content.  At a steady speed this is the discrete/random separation
+   of the tutorial's section 3.1 (what a synchronous average subtracts); during a run-up the
+   lines smear beyond the notches and are only partly removed;
 1. the band: the fast kurtogram's most impulsive band (kurtogram.py), or a user-set one;
 2. the squared envelope of the band (|analytic signal|^2 by an FFT mask over the whole record)
    and its spectrum, the squared-envelope spectrum (SES);
@@ -33,6 +39,7 @@ from .kurtogram import fast_kurtogram
 
 TOLERANCE = 0.02            # relative search window around an expected line (slip ~1-2 %)
 BACKGROUND = 0.15           # relative half width of the background window around a line
+MESH_NOTCH = 0.01           # relative half width of the bins removed around each mesh harmonic
 DETECT_DB = 10.0
 HARMONIC_DB = 6.0
 HARMONICS = 5
@@ -81,6 +88,20 @@ def squared_envelope_spectrum(x: np.ndarray, fs: float, band: Tuple[float, float
     e2 -= e2.mean()
     ses = np.abs(np.fft.rfft(e2)) * (2.0 / n)
     return np.fft.rfftfreq(n, 1.0 / fs), ses
+
+
+def without_mesh_lines(x: np.ndarray, fs: float, mesh_hz: float,
+                       width: float = MESH_NOTCH) -> np.ndarray:
+    """x with the spectrum within ``width`` x mesh_hz of every mesh harmonic set to zero (and
+    its mean removed): the gear's periodic part at a steady speed, taken out by an FFT over
+    the whole record."""
+    x = np.asarray(x, dtype=float)
+    spec = np.fft.rfft(x - x.mean())
+    f = np.fft.rfftfreq(x.size, 1.0 / fs)
+    if mesh_hz > 0.0 and math.isfinite(mesh_hz):
+        k = np.rint(f / mesh_hz)
+        spec[(k >= 1.0) & (np.abs(f - k * mesh_hz) <= width * mesh_hz)] = 0.0
+    return np.fft.irfft(spec, x.size)
 
 
 def ses_of(x: np.ndarray, fs: float, band: Optional[Tuple[float, float]] = None,
@@ -157,13 +178,17 @@ def _defect(ses: Ses, f0: float, spacing: float) -> Dict[str, Any]:
 
 
 def diagnose(channels: Mapping[str, np.ndarray], fs: float, shaft_hz: Mapping[str, float],
-             values: Mapping[str, Any], band: Optional[Tuple[float, float]] = None
+             values: Mapping[str, Any], band: Optional[Tuple[float, float]] = None,
+             mesh_hz: Optional[float] = None
              ) -> Tuple[Dict[str, Any], Dict[str, Tuple[Ses, Dict[str, Tuple[float, float]]]]]:
     """Per bearing (pinion, gear): its sensor channels' SES, the defect lines, the diagnosis
     and the ground truth.  ``channels``: name -> signal, the bearing's own sensors named
-    '<shaft>_accel_<axis>'.  Returns (report, {shaft: (best SES, lines)}) for the figure."""
+    '<shaft>_accel_<axis>'; ``mesh_hz``: the mesh rate whose lines are removed first (None:
+    none removed).  Returns (report, {shaft: (best SES, lines)}) for the figure."""
     report: Dict[str, Any] = {}
     figures = {}
+    if mesh_hz is not None:
+        channels = {k: without_mesh_lines(x, fs, mesh_hz) for k, x in channels.items()}
     for shaft, f_shaft in shaft_hz.items():
         geom = geometry_of(values, shaft)
         lines = defect_lines(geom, f_shaft)
@@ -187,6 +212,7 @@ def diagnose(channels: Mapping[str, np.ndarray], fs: float, shaft_hz: Mapping[st
             'bearing': geom.name, 'shaft_hz': f_shaft, 'channel': name,
             'band_hz': list(ses.band), 'band_source': ses.band_source,
             'band_kurtosis': ses.kurtosis, 'factors': geom.factors(),
+            'mesh_lines_removed_hz': mesh_hz, 'mesh_notch': MESH_NOTCH,
             'defects': parts, 'diagnosis': found[0] if found else 'healthy',
             'found': found, 'ground_truth': truth,
             'agrees': (set(found[:1]) <= set(truth)) if truth else not found,

@@ -323,7 +323,8 @@ def _envelope(inp: NvhInput, keep: np.ndarray, band: Optional[Tuple[float, float
     rates = envelope.shaft_rates(t, {'pinion': inp.pinion_angle[keep],
                                      'gear': inp.gear_angle[keep]})
     chans = {k: np.asarray(v)[keep] for k, v in inp.channels.items()}
-    rep, figs = envelope.diagnose(chans, inp.fs, rates, inp.values or {}, band)
+    rep, figs = envelope.diagnose(chans, inp.fs, rates, inp.values or {}, band,
+                                  mesh_hz=rates['pinion'] * PINION_TEETH)
     out: Dict[str, Any] = {'bearings': rep, 'from_s': float(t[0]),
                            'tolerance': envelope.TOLERANCE, 'detect_db': envelope.DETECT_DB}
     if out_dir is not None and figs:
