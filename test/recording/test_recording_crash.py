@@ -23,6 +23,7 @@ from gear_dyn_ros.recording.reader import McapReadError, RunReader
 from gear_dyn_ros.cli.recover import main as recover_main
 from gear_dyn_ros.recording.recover import recover
 from gear_dyn_ros.testing.processes import find_executable
+from gear_dyn_ros.testing.sim import START_TIMEOUT
 from gear_dyn_ros.ros.typed_reading import message_class as import_type
 
 HERE = Path(__file__).resolve().parent
@@ -162,13 +163,15 @@ def test_recover_reports_damaged_input(tmp_path):
 
 # -- the real sim node with record_path set ----------------------------------------------------
 
-def _spawn_sim(tmp_path, flush):
+def _spawn_sim(domain, tmp_path, flush):
+    """The installed node (the kit's lookup) in the test's domain, its pipes kept here."""
     out = tmp_path / 'sim.mcap'
     cmd = find_executable('sim') + [
         '--ros-args', '-p', f'record_path:={out}', '-p', 'real_time_factor:=0.0',
         '-p', 'sample_rate:=16384.0', '-p', 'daq_rate:=16384.0', '-p', 'live_rate:=256.0',
         '-p', f'record_flush_interval:={flush}']
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=domain.env())
     return proc, out
 
 
@@ -199,7 +202,8 @@ def _assert_contiguous(run):
     assert abs(float(s.t[-1]) - (len(s) - 1) * dt) < 1e-6    # no sample lost in between
 
 
-def _wait_size(proc, path, size, timeout=90.0):
+def _wait_size(proc, path, size, timeout=START_TIMEOUT):
+    """Until the recording exceeds ``size`` bytes (a first start compiles the kernels)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         assert proc.poll() is None, proc.communicate()
@@ -210,8 +214,8 @@ def _wait_size(proc, path, size, timeout=90.0):
     pytest.fail(f'sim node did not record: {proc.communicate()}')
 
 
-def test_sim_node_sigkill_recover(tmp_path):
-    proc, out = _spawn_sim(tmp_path, 0.2)
+def test_sim_node_sigkill_recover(gear_dyn_domain, tmp_path):
+    proc, out = _spawn_sim(gear_dyn_domain, tmp_path, 0.2)
     _wait_size(proc, out, 3_000_000)
     proc.send_signal(signal.SIGKILL)
     proc.communicate(timeout=30)
@@ -225,8 +229,8 @@ def test_sim_node_sigkill_recover(tmp_path):
         _assert_contiguous(run)
 
 
-def test_sim_node_sigterm_complete(tmp_path):
-    proc, out = _spawn_sim(tmp_path, 5.0)
+def test_sim_node_sigterm_complete(gear_dyn_domain, tmp_path):
+    proc, out = _spawn_sim(gear_dyn_domain, tmp_path, 5.0)
     _wait_size(proc, out, 1_000)
     time.sleep(1.0)
     proc.send_signal(signal.SIGTERM)

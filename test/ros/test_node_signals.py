@@ -8,27 +8,29 @@ every thread's stack to stderr first, and a SIGHUP the parent ignores (nohup) st
 
 import signal
 import subprocess
-import sys
 import time
 
+from gear_dyn_ros.testing.processes import find_executable
 from mcap.reader import make_reader
 import pytest
 
-START_TIMEOUT = 180.0       # the first start after a build compiles the numba kernels
+from sim_harness import START_TIMEOUT   # a first start compiles the numba kernels
 
 
-def _spawn(tmp_path, ignore_hup=False):
+def _spawn(domain, tmp_path, ignore_hup=False):
+    """The installed node (the kit's lookup) in the test's domain, with a SIGHUP disposition
+    handed down as a parent would (hence Popen here, not the kit's own spawn)."""
     out = tmp_path / 'run.mcap'
-    cmd = [sys.executable, '-m', 'gear_dyn_ros.cli.sim', '--ros-args',
-           '-p', f'record_path:={out}', '-p', 'real_time_factor:=0.0',
-           '-p', 'sample_rate:=16384.0', '-p', 'daq_rate:=16384.0', '-p', 'live_rate:=256.0',
-           '-p', 'record_flush_interval:=0.2']
+    cmd = find_executable('sim') + [
+        '--ros-args', '-p', f'record_path:={out}', '-p', 'real_time_factor:=0.0',
+        '-p', 'sample_rate:=16384.0', '-p', 'daq_rate:=16384.0', '-p', 'live_rate:=256.0',
+        '-p', 'record_flush_interval:=0.2']
     disposition = signal.SIG_IGN if ignore_hup else signal.SIG_DFL
 
     def child_signals():                # what the parent hands down (nohup, a pytest's own)
         signal.signal(signal.SIGHUP, disposition)
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=child_signals)
+                            preexec_fn=child_signals, env=domain.env())
     return proc, out
 
 
@@ -56,8 +58,8 @@ def _assert_complete(path):
 
 @pytest.mark.parametrize('sig', [signal.SIGHUP, signal.SIGUSR1, signal.SIGUSR2, signal.SIGQUIT],
                          ids=lambda s: signal.Signals(s).name)
-def test_a_stop_signal_closes_the_recording_with_its_summary(tmp_path, sig):
-    proc, out = _spawn(tmp_path)
+def test_a_stop_signal_closes_the_recording_with_its_summary(gear_dyn_domain, tmp_path, sig):
+    proc, out = _spawn(gear_dyn_domain, tmp_path)
     _wait_growth(proc, out, 200_000)
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=60)
@@ -69,8 +71,8 @@ def test_a_stop_signal_closes_the_recording_with_its_summary(tmp_path, sig):
     _assert_complete(out)
 
 
-def test_an_ignored_sighup_stays_ignored(tmp_path):
-    proc, out = _spawn(tmp_path, ignore_hup=True)
+def test_an_ignored_sighup_stays_ignored(gear_dyn_domain, tmp_path):
+    proc, out = _spawn(gear_dyn_domain, tmp_path, ignore_hup=True)
     size = _wait_growth(proc, out, 200_000)
     proc.send_signal(signal.SIGHUP)
     _wait_growth(proc, out, size + 500_000)             # still recording after the SIGHUP
