@@ -443,6 +443,22 @@ def any_crossing(y, y1, q):
     return crossed
 
 
+@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
+def sample_rows(ta, tb, ya, da, yb, db, p, tau0, dtau, rows, k_next, n_s, tmp, dtmp):
+    """The samples of the grid tau0 + k dtau (k >= k_next) inside [ta, tb], as rows from
+    n_s on; returns the new (k_next, n_s).  (Also the lane kernel's, for a lane whose step
+    needs nothing but samples.)"""
+    hh = tb - ta
+    while True:
+        ts = tau0 + k_next * dtau
+        if ts > tb:
+            break
+        _store_row(rows, n_s, ts, (ts - ta) / hh, hh, ya, da, yb, db, p, tmp, dtmp)
+        n_s += 1
+        k_next += 1
+    return k_next, n_s
+
+
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _outputs(ta, tb, ya, da, yb, db, p, run, out, pos, tmp, dtmp):
     """Samples, section point and events inside one (sub-)interval [ta, tb] of known ends.
@@ -451,13 +467,8 @@ def _outputs(ta, tb, ya, da, yb, db, p, run, out, pos, tmp, dtmp):
     k_next, n_s, n_p, n_e = pos
     hh = tb - ta
     if run.sample_dtau > 0.0:
-        while True:
-            ts = run.sample_tau0 + k_next * run.sample_dtau
-            if ts > tb:
-                break
-            _store_row(out.samples, n_s, ts, (ts - ta) / hh, hh, ya, da, yb, db, p, tmp, dtmp)
-            n_s += 1
-            k_next += 1
+        k_next, n_s = sample_rows(ta, tb, ya, da, yb, db, p, run.sample_tau0, run.sample_dtau,
+                                  out.samples, k_next, n_s, tmp, dtmp)
     if ya[PHI] < TWO_PI <= yb[PHI]:
         th = (TWO_PI - ya[PHI]) / (yb[PHI] - ya[PHI])
         _store_row(out.poincare, n_p, ta + th * hh, th, hh, ya, da, yb, db, p, tmp, dtmp)

@@ -52,7 +52,8 @@ W_BUSY = V_COS + 5
 O_G = V_COS + 6                 # the mesh cycle's fault terms (faults.cycle_terms, 8 entries)
 O_RM = O_G + 8                  # run-out excitation at the half step and at the step's end
 O_R1 = O_RM + 1
-N_SLOTS = O_R1 + 1
+O_NS = O_R1 + 1                 # tau of the lane's next sample (+inf: none; lanes.py)
+N_SLOTS = O_NS + 1
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline='always')
@@ -137,7 +138,8 @@ def vector_step(b, limit):
     F at the end); a lane is flagged busy when the scalar kernel would do more than that
     (lanes.py finishes it).  The step's start goes to the V_* slots (what a busy lane's
     finish, or a frozen lane, needs), its end to the O_* slots, so no second pass copies the
-    end over the start.  Most block-steps have no busy lane.
+    end over the start.  A sample due before the step's end (slot O_NS, the scalar kernel's
+    needs_finish test) makes a lane busy too.  Most block-steps of a sweep have no busy lane.
     """
     simd_frame()            # aligned spills, the host's widest vectors (codegen.py)
     any_busy = False
@@ -175,12 +177,13 @@ def vector_step(b, limit):
         b[(O_K + MESH) * LW + j] = 0.0
         b[O_COS * LW + j] = c1
         b[O_SIN * LW + j] = s1
-        b[O_TAU * LW + j] = tau + h
+        tau1 = tau + h
+        b[O_TAU * LW + j] = tau1
         b[W_BIG * LW + j] = big
         crossed = kernel.any_crossing(y, o, q)
         b[W_CROSSED * LW + j] = 1.0 if crossed else 0.0
         busy = ((not big <= limit) | crossed | (phi1 >= TWO_PI)
-                | (b[O_STATUS * LW + j] != OK))
+                | (b[O_STATUS * LW + j] != OK) | (b[O_NS * LW + j] <= tau1))
         b[W_BUSY * LW + j] = 1.0 if busy else 0.0
         any_busy |= busy
     return any_busy
@@ -249,12 +252,13 @@ def vector_step_general(b, limit):
         b[(O_K + MESH) * LW + j] = 0.0
         b[O_COS * LW + j] = c1
         b[O_SIN * LW + j] = s1
-        b[O_TAU * LW + j] = tau + h
+        tau1 = tau + h
+        b[O_TAU * LW + j] = tau1
         b[W_BIG * LW + j] = big
         crossed = kernel.any_crossing(y, o, q)
         b[W_CROSSED * LW + j] = 1.0 if crossed else 0.0
         busy = ((not big <= limit) | crossed | (phi1 >= TWO_PI)
-                | (b[O_STATUS * LW + j] != OK))
+                | (b[O_STATUS * LW + j] != OK) | (b[O_NS * LW + j] <= tau1))
         b[W_BUSY * LW + j] = 1.0 if busy else 0.0
         any_busy |= busy
     return any_busy

@@ -19,9 +19,11 @@ exactly what a scalar register computes.  The rare part is the scalar code itsel
 lane reproduces ``kernel.integrate`` bit for bit on the same inputs (test/model/test_lanes.py).
 
 Lanes carry a status: a lane that leaves ``|q| <= limit`` (or goes non-finite) is frozen at its
-last good step with status DIVERGED while the others go on.  Samples on a time grid are the
-node's business (scalar kernel); lanes write section points, events (rows up to a capacity,
-plus a count per kind that never overflows) and per-lane statistics of the recorded motion.
+last good step with status DIVERGED while the others go on.  Lanes write section points,
+events (rows up to a capacity, plus a count per kind that never overflows) and per-lane
+statistics of the recorded motion; :func:`advance_sampled` also writes samples on each lane's
+time grid and lets each lane take its own number of steps (lanes of different omega_h
+advanced by the same time: a corpus, lane_group.py).
 """
 
 from collections import namedtuple
@@ -31,17 +33,18 @@ import numba as nb
 import numpy as np
 
 from . import gate, kernel
-from .kernel import FASTMATH, OK, DIVERGED
+from .kernel import FASTMATH, OK, DIVERGED  # noqa: F401 (DIVERGED: lanes' status codes)
+from .lane_finish import _finish_lane, _freeze, _lane_scratch, _next_sample
 from .faults import cycle_terms, runout_force, window
-from .lane_step import (_q_of, LW, N_SLOTS, O_CH, O_COS, O_G, O_H, O_K, O_Q,  # noqa: F401
-                        O_SH, O_SIN, O_STATUS, O_TAU, O_Y, put_g, V_COS, V_K, V_SIN, V_TAU,
+from .lane_step import (_q_of, LW, N_SLOTS, O_CH, O_COS, O_G, O_H, O_K, O_NS,  # noqa: F401
+                        O_Q, O_SH, O_SIN, O_STATUS, O_TAU, O_Y, put_g, V_COS, V_K, V_SIN, V_TAU,
                         V_Y, vector_step, vector_step_general, W_BIG, W_BUSY, W_CROSSED)
-from .layout import (D, E_KIND, EVENT_ROW, MESH, N_PARAMS, N_STATE, P_BACKLASH, P_CRACK_S,
+from .layout import (D, EVENT_ROW, MESH, N_PARAMS, N_STATE, P_BACKLASH, P_CRACK_S,
                      P_DAMP_GATE, P_EPS, P_OMEGA_H, P_PIT_F, P_RUN_ON, P_ZETA_M, PHI, ROW,
                      T_COS, T_SIN, T_VALID, VEL)
 
-__all__ = ['LaneCarry', 'LaneOutputs', 'LaneRun', 'advance', 'advance_parallel', 'new_carry',
-           'new_outputs',
+__all__ = ['LaneCarry', 'LaneGrid', 'LaneOutputs', 'LaneRun', 'LaneSamples', 'advance',
+           'advance_parallel', 'advance_sampled', 'new_carry', 'new_outputs', 'PAUSED',
            'N_STATS', 'S_FORCE_MAX', 'S_FORCE_MIN', 'S_ACC2', 'S_STEPS']
 
 LaneCarry = namedtuple('LaneCarry', ['y', 'dy', 'trig', 'tau', 'status'])
@@ -53,6 +56,15 @@ LaneOutputs = namedtuple('LaneOutputs', ['poincare', 'n_poincare', 'events', 'n_
 """poincare (L, cap, ROW) and n_poincare (L) (counts every point, stores the first cap);
 events (L, cap_e, EVENT_ROW) and n_events (L) stored rows; kinds (L, N_KINDS) count of each
 event kind; stats (L, N_STATS) accumulated over the steps (see S_*); steps (L) done."""
+LaneGrid = namedtuple('LaneGrid', ['tau0', 'dtau', 'k_next', 'n_steps'])
+"""Per lane: the sample grid tau0 + k dtau (dtau <= 0: no samples), the grid index k of the
+next sample (int64, carried across calls by the caller as the scalar kernel carries
+counts[C_NEXT_SAMPLE]) and the steps of this call (int64: lanes may take different numbers)."""
+LaneSamples = namedtuple('LaneSamples', ['rows', 'n'])
+"""rows (L, cap, ROW): each lane's sample rows, the scalar kernel's; n (L) rows written (it
+counts on past cap: the caller's capacity was too small and the rows beyond are lost)."""
+
+PAUSED = 3      # status of a lane that has done its own n_steps while its block goes on
 
 # Statistics accumulated per lane over the steps of calls with want_stats, at the step ends:
 S_FORCE_MAX = 0     # max of the mesh force k(t) f(D) + 2 zeta_m D' (per k_m b_c)
@@ -61,84 +73,7 @@ S_ACC2 = 2          # sum over steps of the six bearing accelerations squared (d
 S_STEPS = 3         # steps accumulated
 N_STATS = 4
 
-SECTION_ROOM = kernel.MAX_SPLITS + 2        # section rows one step can produce, with margin
-
-
 _vector_step = vector_step     # the SIMD pass of the default readings (lane_step.py)
-
-
-@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
-def _freeze(b, j):
-    """Lane j keeps its state: the step's start is put back."""
-    for i in range(N_STATE):
-        b[(O_Y + i) * LW + j] = b[(V_Y + i) * LW + j]
-        b[(O_K + i) * LW + j] = b[(V_K + i) * LW + j]
-    b[O_COS * LW + j] = b[V_COS * LW + j]
-    b[O_SIN * LW + j] = b[V_SIN * LW + j]
-    b[O_TAU * LW + j] = b[V_TAU * LW + j]
-
-
-@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
-def _stop(b, j, g, step, out):
-    b[O_STATUS * LW + j] = DIVERGED
-    out.steps[g] = step
-    _freeze(b, j)
-
-
-@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
-def _finish_lane(b, j, g, step, p, run, out, lane):
-    """The rare part of lane j's step, by the scalar kernel's finish_step on slot copies.
-
-    g is the lane's index in the caller's arrays, p its packed parameters."""
-    if b[O_STATUS * LW + j] != OK:
-        _freeze(b, j)
-        return
-    if not b[W_BIG * LW + j] <= run.limit:
-        _stop(b, j, g, step, out)
-        return
-    y, k1, y1, d1, scratch, sec, ev, dummy_s, counts = lane
-    for i in range(N_STATE):
-        y[i] = b[(V_Y + i) * LW + j]
-        k1[i] = b[(V_K + i) * LW + j]
-        y1[i] = b[(O_Y + i) * LW + j]
-        d1[i] = b[(O_K + i) * LW + j]
-    h = b[O_H * LW + j]
-    srun = kernel.Run(h, 0, 0.0, 0.0, run.want_events, run.limit)
-    sout = kernel.Outputs(dummy_s, sec, ev, counts)
-    status, c1, s1, pos = kernel.finish_step(
-        b[V_TAU * LW + j], h, b[W_CROSSED * LW + j] != 0.0, y, k1, y1, d1, b[O_COS * LW + j],
-        b[O_SIN * LW + j], p, _q_of(b, j), srun, sout, (0, 0, 0, 0), scratch)
-    if status == DIVERGED:
-        _stop(b, j, g, step, out)
-        return
-    for i in range(N_STATE):
-        b[(O_Y + i) * LW + j] = y1[i]
-        b[(O_K + i) * LW + j] = d1[i]
-    b[O_COS * LW + j] = c1
-    b[O_SIN * LW + j] = s1
-    if y1[MESH] != y[MESH]:         # a new mesh cycle: its fault terms (as kernel.integrate)
-        put_g(b, j, cycle_terms(y1[MESH], p))
-    _store_outputs(g, pos, sec, ev, out)
-
-
-@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
-def _store_outputs(g, pos, sec, ev, out):
-    """Section rows and events of one lane's step into its output rows; kinds counted."""
-    cap = out.poincare.shape[1]
-    for k in range(pos[2]):
-        n = out.n_poincare[g]
-        if n < cap:
-            for c in range(ROW):
-                out.poincare[g, n, c] = sec[k, c]
-        out.n_poincare[g] = n + 1
-    cap_e = out.events.shape[1]
-    for k in range(pos[3]):
-        out.kinds[g, int(ev[k, E_KIND])] += 1
-        n = out.n_events[g]
-        if n < cap_e:
-            for c in range(EVENT_ROW):
-                out.events[g, n, c] = ev[k, c]
-            out.n_events[g] = n + 1
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
@@ -169,9 +104,10 @@ def _accumulate(b, P, g0, n_real, stats):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)
-def _load_block(carry, P, run, g0, b):
-    """Block slots from lanes g0 .. g0+LW-1 (the last lane repeated to fill the block);
-    also the coefficients, the half-step rotations and F(y) where it is invalid."""
+def _load_block(carry, P, run, grid, g0, b):
+    """Block slots from lanes g0 .. g0+LW-1 (the last lane repeated to fill the block, with
+    no samples); also the coefficients, the half-step rotations and F(y) where it is
+    invalid."""
     L = P.shape[0]
     y = np.empty(N_STATE)
     dy = np.empty(N_STATE)
@@ -200,6 +136,7 @@ def _load_block(carry, P, run, g0, b):
         b[O_SIN * LW + j] = carry.trig[T_SIN, g]
         b[O_TAU * LW + j] = carry.tau[g]
         b[O_STATUS * LW + j] = carry.status[g]
+        b[O_NS * LW + j] = _next_sample(grid, g) if g == g0 + j else np.inf
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
@@ -216,38 +153,66 @@ def _store_block(b, g0, n_real, carry):
         carry.status[g] = int(b[O_STATUS * LW + j])
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
-def _lane_scratch():
-    """Slot copies and scalar-kernel buffers for _finish_lane."""
-    return (np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE),
-            kernel.new_scratch(), np.empty((SECTION_ROOM, ROW)),
-            np.empty((kernel.EVENT_ROOM, EVENT_ROW)), np.empty((1, ROW)),
-            np.zeros(6, dtype=np.int64))
+@nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
+def _next_pause(grid, g0, n_real, step, n_block):
+    """The first step after ``step`` at which a lane of the block has done its own steps."""
+    at = n_block
+    for j in range(n_real):
+        n = grid.n_steps[g0 + j]
+        if step < n < at:
+            at = n
+    return at
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)
-def advance_block(carry, P, run, out, blk):
-    """Block blk (lanes blk*LW ...) through all of run.n_steps."""
+def advance_block(carry, P, run, out, blk, grid, smp):
+    """Block blk (lanes blk*LW ...) through each lane's grid.n_steps.
+
+    The block steps as long as its longest lane; a lane that has done its own steps is
+    PAUSED (a frozen lane, as a diverged one is) for the rest of the call."""
     L = P.shape[0]
     g0 = blk * LW
     n_real = min(LW, L - g0)
     b = np.empty(N_SLOTS * LW)
-    _load_block(carry, P, run, g0, b)
-    lane = _lane_scratch()
+    _load_block(carry, P, run, grid, g0, b)
+    room = 4
+    n_block = 0
     for j in range(n_real):
-        out.steps[g0 + j] = run.n_steps if carry.status[g0 + j] == OK else 0
+        g = g0 + j
+        out.steps[g] = grid.n_steps[g] if carry.status[g] == OK else 0
+        n_block = max(n_block, grid.n_steps[g])
+        if grid.dtau[g] > 0.0:
+            room = max(room, int(run.h[g] / grid.dtau[g]) + 4)
+    lane = _lane_scratch(room)
     general = _needs_general(P, g0, n_real)
-    for step in range(run.n_steps):
+    pause_at = _next_pause(grid, g0, n_real, -1, n_block)
+    for step in range(n_block):
+        if step == pause_at:
+            for j in range(n_real):
+                if grid.n_steps[g0 + j] == step and b[O_STATUS * LW + j] == OK:
+                    b[O_STATUS * LW + j] = PAUSED
+            pause_at = _next_pause(grid, g0, n_real, step, n_block)
         if vector_step_general(b, run.limit) if general else vector_step(b, run.limit):
             for j in range(n_real):
                 if b[W_BUSY * LW + j] != 0.0:
-                    _finish_lane(b, j, g0 + j, step, P[g0 + j], run, out, lane)
+                    _finish_lane(b, j, g0 + j, step, P[g0 + j], run, out, lane, grid, smp)
             for j in range(n_real, LW):     # padding lanes: any outputs are thrown away
                 if b[W_BUSY * LW + j] != 0.0:
                     _freeze(b, j)
         if run.want_stats:
             _accumulate(b, P, g0, n_real, out.stats)
+    for j in range(n_real):
+        if b[O_STATUS * LW + j] == PAUSED:
+            b[O_STATUS * LW + j] = OK
     _store_block(b, g0, n_real, carry)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _plain_grid(L, n_steps):
+    """No samples, every lane run.n_steps: what advance and advance_parallel run with."""
+    return (LaneGrid(np.zeros(L), np.zeros(L), np.zeros(L, dtype=np.int64),
+                     np.full(L, n_steps, dtype=np.int64)),
+            LaneSamples(np.empty((1, 1, ROW)), np.zeros(L, dtype=np.int64)))
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
@@ -271,8 +236,23 @@ def advance(carry, P, run, out):
     and events.  The output counters are *added to* (a run may span several calls); the caller
     zeroes them.  ``out.steps`` is set to the steps each lane did in this call.
     """
+    grid, smp = _plain_grid(P.shape[0], run.n_steps)
     for blk in range((P.shape[0] + LW - 1) // LW):
-        advance_block(carry, P, run, out, blk)
+        advance_block(carry, P, run, out, blk, grid, smp)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def advance_sampled(carry, P, run, grid, out, smp):
+    """:func:`advance` with samples on each lane's grid and each lane's own number of steps
+    (``grid``; ``run.n_steps`` is not read).
+
+    Lane l writes the sample rows ``kernel.integrate`` would write on its grid
+    (``smp.rows[l, :smp.n[l]]``, counters added to) and ``grid.k_next[l]`` moves on as the
+    scalar kernel's counts[C_NEXT_SAMPLE] does, so a lane's samples, section points and events
+    equal the scalar kernel's bit for bit however the calls are cut.
+    """
+    for blk in range((P.shape[0] + LW - 1) // LW):
+        advance_block(carry, P, run, out, blk, grid, smp)
 
 
 # Its own function, not a second njit of ``advance``'s Python function: numba names a cache
@@ -283,8 +263,9 @@ def advance(carry, P, run, out):
 @nb.njit(cache=True, fastmath=FASTMATH, parallel=True)
 def _advance_threads(carry, P, run, out):
     """:func:`advance` with its blocks spread over numba's threads."""
+    grid, smp = _plain_grid(P.shape[0], run.n_steps)
     for blk in nb.prange((P.shape[0] + LW - 1) // LW):
-        advance_block(carry, P, run, out, blk)
+        advance_block(carry, P, run, out, blk, grid, smp)
 
 
 def advance_parallel(carry, P, run, out):
