@@ -15,11 +15,12 @@ seeded faults are model parameters now) would have no model: they are listed in
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Dict, Iterator, List, Optional, Tuple
+from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
 import warnings
 
 import numpy as np
 
+from ..model.lane_group import LaneGroup
 from ..model.layout import ROW
 from ..model.simulator import Chunk, Simulator
 from .build import RESERVED_FAULTS
@@ -56,6 +57,39 @@ class ScenarioRun:
         return np.concatenate(parts) if parts else np.empty((0, 6))
 
 
+class _Walk:
+    """One scenario's walk over its boundaries on one simulation, a chunk per turn: the loop
+    of :func:`iter_scenario`, cut so that :func:`iter_lanes` can take many walks in step."""
+
+    def __init__(self, scenario: Scenario, sim: Any, duration: Optional[float],
+                 strict: bool) -> None:
+        self.cursor = ScenarioCursor(scenario, duration)
+        if strict and scenario.reserved:
+            raise ValueError(f'{scenario.source}: {", ".join(scenario.reserved)} have no model '
+                             'yet (reserved fault parameters)')
+        self.sim = sim
+        self.t_offset = sim.t
+        self.pending = self.cursor.start()
+
+    def begin(self) -> Optional[Tuple[float, float, Dict[str, Any]]]:
+        """Apply the pending changes; (seconds to advance, t0, the changes), None at the end."""
+        p = self.cursor.next_boundary()
+        if p is None:
+            return None
+        if self.pending:
+            self.sim.set_params(**self.pending)
+        # Aim at the absolute time: advance() ends on the first step boundary at or
+        # after it, so the rounding does not accumulate from chunk to chunk.
+        return max(0.0, self.t_offset + p - self.sim.t), self.cursor.t, self.pending
+
+    def end(self, chunk: Chunk) -> bool:
+        """After the turn's chunk: whether the walk goes on."""
+        if chunk.diverged:
+            return False
+        self.pending = self.cursor.pass_boundary()
+        return True
+
+
 def iter_scenario(scenario: Scenario, sim: Simulator, duration: Optional[float] = None,
                   strict: bool = False) -> Iterator[Tuple[Chunk, float, Dict[str, Any]]]:
     """Apply the scenario to ``sim`` chunk by chunk; yields (chunk, t0, changes applied at t0).
@@ -64,26 +98,37 @@ def iter_scenario(scenario: Scenario, sim: Simulator, duration: Optional[float] 
     ``duration`` defaults to the scenario's.  The changes due at the very end are not applied:
     the run stops there.
     """
-    cursor = ScenarioCursor(scenario, duration)
-    if strict and scenario.reserved:
-        raise ValueError(f'{scenario.source}: {", ".join(scenario.reserved)} have no model '
-                         'yet (reserved fault parameters)')
-    t_offset = sim.t
-    pending = cursor.start()
+    walk = _Walk(scenario, sim, duration, strict)
     while True:
-        p = cursor.next_boundary()
-        if p is None:
+        turn = walk.begin()
+        if turn is None:
             return
-        if pending:
-            sim.set_params(**pending)
-        t0 = cursor.t
-        # Aim at the absolute time: advance() ends on the first step boundary at or
-        # after it, so the rounding does not accumulate from chunk to chunk.
-        chunk = sim.advance(max(0.0, t_offset + p - sim.t))
-        yield chunk, t0, pending
-        if chunk.diverged:
+        chunk = sim.advance(turn[0])
+        yield chunk, turn[1], turn[2]
+        if not walk.end(chunk):
             return
-        pending = cursor.pass_boundary()
+
+
+def iter_lanes(scenarios: Sequence[Scenario], group: LaneGroup,
+               duration: Optional[float] = None, strict: bool = False
+               ) -> Iterator[List[Optional[Tuple[Chunk, float, Dict[str, Any]]]]]:
+    """:func:`iter_scenario` for lane i of ``group`` running ``scenarios[i]``, all in step.
+
+    Each turn advances every lane to its own next boundary (one lane-kernel call) and yields,
+    per lane, what :func:`iter_scenario` on a Simulator would yield at that turn, or None for
+    a lane whose run has ended (or diverged).  Lane i's chunks are those of
+    ``iter_scenario(scenarios[i], Simulator(...))`` bit for bit (LaneGroup).
+    """
+    walks = [_Walk(s, group.lane(i), duration, strict) for i, s in enumerate(scenarios)]
+    live = [True] * len(walks)
+    while True:
+        turns = [w.begin() if on else None for w, on in zip(walks, live)]
+        live = [t is not None for t in turns]
+        if not any(live):
+            return
+        chunks = group.advance([t[0] if t else None for t in turns])
+        yield [(c, t[1], t[2]) if t else None for c, t in zip(chunks, turns)]
+        live = [t is not None and w.end(c) for w, c, t in zip(walks, chunks, turns)]
 
 
 def run_scenario(scenario: Scenario, sim: Optional[Simulator] = None,
