@@ -207,7 +207,7 @@ class Daq:
         self._clip = np.array([c.full_scale_v if c.full_scale_v > 0 else np.inf for c in ch])
         self._noise = np.array([c.noise_density * c.sensitivity for c in ch])
         self._noise_rms = self._noise * math.sqrt(self.config.rate / 2.0)
-        self._rng = np.random.Generator(np.random.PCG64(self.config.noise_seed))
+        self._rng = self.new_noise(self.config.noise_seed)
         fs = self.config.fine_rate
         self._b = np.zeros((self.n_channels, 3))
         self._a = np.zeros((self.n_channels, 3))
@@ -254,6 +254,15 @@ class Daq:
 
     def push(self, t_first: float, x: np.ndarray) -> DaqBlock:
         """Feed fine-grid samples starting at time ``t_first`` [s] (contiguous with the last)."""
+        k0, volts = self.push_clean(t_first, x)
+        return self.with_noise(k0, volts, self._rng)
+
+    def push_clean(self, t_first: float, x: np.ndarray) -> Tuple[int, np.ndarray]:
+        """:meth:`push` up to the noise: (index of the first output, its volts (n, C)).
+
+        The chain before the noise is deterministic, so runs that differ only in their noise
+        seed (a corpus's replicates) filter once and add their own noise with
+        :meth:`with_noise`, and each gets exactly the block its own ``push`` would give."""
         x = np.asarray(x, dtype=np.float64)
         if x.ndim != 2 or x.shape[1] != self.n_channels:
             raise ValueError(f'expected an (n, {self.n_channels}) array of '
@@ -281,8 +290,18 @@ class Daq:
             first = self.equalizer.k_next
             out = self.equalizer.push(out)
             k0 = first
+        return k0, out
+
+    @staticmethod
+    def new_noise(seed: int) -> np.random.Generator:
+        """The noise generator a Daq with ``noise_seed = seed`` starts with."""
+        return np.random.Generator(np.random.PCG64(seed))
+
+    def with_noise(self, k0: int, volts: np.ndarray, rng: np.random.Generator) -> DaqBlock:
+        """The block of :meth:`push_clean`'s output with the channels' noise drawn from rng."""
+        out = volts
         if self._noise.any() and len(out):
-            out = out + self._rng.standard_normal(out.shape) * self._noise_rms
+            out = out + rng.standard_normal(out.shape) * self._noise_rms
         idx = k0 + np.arange(len(out))
         return DaqBlock(index0=k0, t=self.time_of(idx), values=out / self._sens, volts=out)
 
