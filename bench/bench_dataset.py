@@ -11,8 +11,9 @@ Measured in one run, on this machine:
    simulated seconds per CPU second;
 3. scaling with workers, as bench_atlas.py has it: ``T(N) = t_fixed + makespan of the measured
    task CPU times on N workers`` (longest first), t_fixed the wall time of a one-run corpus
-   on the warm cluster.  A task is a batch of a condition's replicates (they share one
-   simulation; ``--batch 1``: one run per task, more tasks to spread).
+   on the warm cluster.  A task is up to ``--lanes`` conditions with their replicates (the
+   conditions run as lanes of the SIMD kernel, a condition's replicates share one simulation;
+   ``--lanes 1 --batch 1``: one run per task, more tasks to spread).
 
     eval "$(./run env)"; python bench/bench_dataset.py [--runs 100 --duration 2 --workers 2]
 
@@ -28,7 +29,7 @@ from gear_dyn_ros.analysis.explore.tiles import close_quietly, connect
 from gear_dyn_ros.cli import scenario as scenario_cli
 from gear_dyn_ros.corpus.build import build
 from gear_dyn_ros.corpus.design import read_design
-from gear_dyn_ros.corpus.plan import plan
+from gear_dyn_ros.corpus.plan import LANES, plan
 from machine import cpu_model
 
 DESIGN = """\
@@ -60,10 +61,10 @@ def corpus(folder: str, duration: float, replicates: int, limit: int):
     return design, plan(design)[:limit]
 
 
-def timed_build(client, design, runs, folder: str, batch: int = 0):
+def timed_build(client, design, runs, folder: str, batch: int = 0, lanes: int = LANES):
     cpu = {}
     t0 = time.perf_counter()
-    build(design, runs, folder, client, cpu_s=cpu, batch=batch)
+    build(design, runs, folder, client, cpu_s=cpu, batch=batch, lanes=lanes)
     return time.perf_counter() - t0, [cpu[k] for k in sorted(cpu)]
 
 
@@ -73,7 +74,10 @@ def main() -> None:
     ap.add_argument('--duration', type=float, default=2.0)
     ap.add_argument('--workers', type=int, default=2)
     ap.add_argument('--batch', type=int, default=0,
-                    help='replicates per task (dataset --batch; 0: a condition\'s)')
+                    help='runs per task at most (dataset --batch; 0: no limit)')
+    ap.add_argument('--lanes', type=int, default=LANES,
+                    help='conditions per task, run as the lanes of the SIMD kernel '
+                    '(dataset --lanes; 1: one condition per task)')
     ap.add_argument('--baseline-runs', type=int, default=0,
                     help='scenario runs in the serial loop (default: as many as --runs)')
     args = ap.parse_args()
@@ -88,14 +92,15 @@ def main() -> None:
             timed_build(client, warm_design, warm, os.path.join(tmp, 'warm'))  # numba caches
             t_fixed, _ = timed_build(client, warm_design, warm[:1], os.path.join(tmp, 'one'))
             wall, cpu = timed_build(client, design, runs, os.path.join(tmp, 'corpus'),
-                                    args.batch)
+                                    args.batch, args.lanes)
         finally:
             close_quietly(client, cluster)
         sim_s = len(runs) * args.duration
         print(f'corpus: {len(runs)} runs of {args.duration:g} s (DAQ {design.sensors.daq_rate:g}'
               f' Hz x {design.sensors.daq_oversampling}, {len(design.channels)} channels) in '
-              f'{len(cpu)} tasks (batch {args.batch}), {args.workers} workers: {wall:.1f} s '
-              f'wall, {sim_s / wall:.3f} simulated s per wall s; tasks {sum(cpu):.1f} CPU s in '
+              f'{len(cpu)} tasks (batch {args.batch}, lanes {args.lanes}), {args.workers} workers:'
+              f' {wall:.1f} s wall, {sim_s / wall:.3f} simulated s per wall s; tasks '
+              f'{sum(cpu):.1f} CPU s in '
               f'all: {sim_s / sum(cpu):.3f} simulated s per CPU s')
         n_base = args.baseline_runs or len(runs)
         scen = os.path.join(tmp, 'scenario.yaml')

@@ -22,6 +22,7 @@ from .common import exits_2, fail, float_in, int_in, Parser, writable_dir
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from ..corpus.plan import LANES
     ap = Parser(prog='dataset', description='Build a labelled corpus from a YAML design: one '
                 'compact MCAP per run (optionally a Parquet of its DAQ channels), an index '
                 '(Parquet and CSV: condition, parameters, labels, seed, SHA-256, counts) and '
@@ -39,9 +40,13 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument('--timeout', type=float_in(0.0, lo_open=True), default=10.0,
                     help='seconds to wait for the scheduler (default 10)')
     ap.add_argument('--batch', type=int_in(0), default=0,
-                    help='replicates of one condition per task: they share one simulation '
-                    '(their seeds differ in the DAQ noise only); 0 = all of a condition\'s '
+                    help='runs per task at most; the replicates of a condition in a task share '
+                    'one simulation (their seeds differ in the DAQ noise only); 0 = no limit '
                     '(default); 1 = one run per task, the most parallel')
+    ap.add_argument('--lanes', type=int_in(1), default=LANES,
+                    help=f'conditions per task at most, simulated together as the lanes of '
+                    f'the SIMD kernel (default {LANES}, one block; 1 = one condition per '
+                    f'task); the files do not depend on it')
     ap.add_argument('--dry-run', action='store_true',
                     help='check the design, print the runs and the size estimate, run nothing')
     ap.add_argument('--no-progress', action='store_true', help='no progress bar on stderr')
@@ -84,7 +89,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         rows, reused, files = build(design, runs, args.out, client, args.resume,
                                     on_run=lambda done, start: bar.update(done, start),
                                     on_stale=lambda k, why: stale.append(why),
-                                    batch=args.batch)
+                                    batch=args.batch, lanes=args.lanes)
     except KeyboardInterrupt:
         print(f'\ninterrupted: the finished runs are in {args.out}; rerun the same command '
               'with --resume', file=sys.stderr)

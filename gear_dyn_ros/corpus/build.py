@@ -24,7 +24,7 @@ from .card import CARD, card_text
 from .design import Design
 from .errors import CorpusError
 from .index import INDEX_CSV, INDEX_PARQUET, write_index
-from .plan import batches, RunSpec
+from .plan import batches, LANES, RunSpec
 from .run import ROW_FIELDS, rows_of, run_task, sha256
 
 TILES = '.tiles'
@@ -71,7 +71,7 @@ def _files_match(out: str, row: Dict[str, Any]) -> bool:
 
 def task_key(tasks: Sequence[Tuple[RunSpec, ...]]) -> str:
     """The tiles' job key: the design's and the grouping of the runs into tasks, so that a
-    resume with another ``batch`` reuses nothing (a slot would hold other runs)."""
+    resume with another ``batch`` or ``lanes`` reuses nothing (a slot would hold other runs)."""
     sizes = ','.join(str(len(t)) for t in tasks)
     return hashlib.sha256(f'{tasks[0][0].key}|{sizes}'.encode()).hexdigest()
 
@@ -95,16 +95,16 @@ def drop_stale(out: str, tiles_dir: str, tasks: Sequence[Tuple[RunSpec, ...]],
 def build(design: Design, runs: Sequence[RunSpec], out: str, client: Any,
           resume: bool = False, on_run: Optional[Callable[[int, int], None]] = None,
           on_stale: Optional[Callable[[int, str], None]] = None,
-          cpu_s: Optional[Dict[int, float]] = None, batch: int = 0
+          cpu_s: Optional[Dict[int, float]] = None, batch: int = 0, lanes: int = LANES
           ) -> Tuple[List[Dict[str, Any]], int, List[str]]:
     """Run (or reuse) every run; returns (index rows, runs reused, files of the corpus).
-    Tasks are batches of at most ``batch`` replicates (0: a condition's).  ``cpu_s`` (when
-    given) receives the CPU time of every task computed, by task index."""
+    Tasks hold at most ``lanes`` conditions and ``batch`` runs (0: no limit; plan.batches).
+    ``cpu_s`` (when given) receives the CPU time of every task computed, by task index."""
     if not runs:
         raise CorpusError(f'{design.source}: the design has no runs')
     os.makedirs(out, exist_ok=True)
     tiles_dir = os.path.join(out, TILES)
-    tasks = batches(runs, batch)
+    tasks = batches(runs, batch, lanes)
     if resume:
         drop_stale(out, tiles_dir, tasks, on_stale)
     rows: List[Optional[Dict[str, Any]]] = [None] * len(runs)

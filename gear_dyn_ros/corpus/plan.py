@@ -233,16 +233,27 @@ def plan(design: Design) -> List[RunSpec]:
     return runs
 
 
-def batches(runs: Sequence[RunSpec], size: int = 0) -> List[Tuple[RunSpec, ...]]:
-    """The runs in tasks: consecutive replicates of one condition, at most ``size`` (0: all
-    of a condition's) per task.  A pure function of the plan, so the tile slots of a resumed
-    build are those of the first."""
+LANES = 8           # conditions per task by default: one block of the lane kernel (lanes.LW)
+
+
+def batches(runs: Sequence[RunSpec], size: int = 0,
+            lanes: int = LANES) -> List[Tuple[RunSpec, ...]]:
+    """The runs in tasks of consecutive runs: at most ``lanes`` conditions (they run as the
+    lanes of one lane-kernel call, record.run_batch) and at most ``size`` runs (0: no limit)
+    per task.  A condition's replicates share one simulation, so they go together as far as
+    ``size`` allows.  A pure function of the plan, so the tile slots of a resumed build are
+    those of the first."""
     out: List[Tuple[RunSpec, ...]] = []
+    conds: set = set()
     for r in runs:
-        if out and out[-1][0].condition == r.condition and (size <= 0 or len(out[-1]) < size):
+        fits = (out and (size <= 0 or len(out[-1]) < size)
+                and (r.condition in conds or len(conds) < max(1, lanes)))
+        if fits:
             out[-1] = out[-1] + (r,)
         else:
             out.append((r,))
+            conds = set()
+        conds.add(r.condition)
     return out
 
 

@@ -1,11 +1,12 @@
-"""One corpus run on the scalar Simulator, written as a compact MCAP (bytes in memory).
+"""Corpus runs, simulated offline and written as compact MCAP files (bytes in memory).
 
 What a ``record_topics = compact`` recording of the node holds, made offline: the ``~/daq``
 cloud (the node's DAQ chain at the design's settings, only its chosen channels), ``~/events``
 (contact events and tacho pulses), ``~/poincare``, ``/clock``, ``/tf_static`` and one
 ``/parameter_events`` message per scripted change, with the metadata records the reader,
 ``analyze`` and ``replay`` look for (parameters, recording, ground truth).  The scenario is run
-by :func:`gear_dyn_ros.scenario.offline.iter_scenario`, the chunks the node would make.
+by :func:`gear_dyn_ros.scenario.offline.iter_scenario` (or, for a task's conditions together,
+``iter_lanes``), the chunks the node would make; the file is run_file.py's.
 
 Why the bytes are deterministic: chunks close on size only (the flush interval is never
 reached), the log time is simulation time, and no record holds wall-clock time or a host
@@ -17,7 +18,6 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, replace
-import io
 import json
 import math
 from typing import Any, Dict, List, Optional, Sequence, Tuple
@@ -26,27 +26,24 @@ import numpy as np
 
 from .. import contract
 from ..model import GearParams, Simulator
+from ..model.lane_group import lane_ready, LaneGroup
 from ..model.layout import MESH, PHI
 from ..model.params import FAULTS
 from ..model.shafts import PhaseTracker, TWO_PI
-from ..recording.writer import McapRecorder
-from ..ros.encoders import cloud, frames, messages
-from ..ros.encoders.parameter_event import (encode_parameter_event, P_BOOL, P_DOUBLE,
-                                            P_DOUBLE_ARRAY, P_INTEGER, P_STRING)
+from ..ros.encoders import cloud, messages
 from ..ros.node.publishing import daq_config, daq_fields
 from ..ros.node.shaft_stream import tacho_events
 from ..ros.settings import NodeSettings
 from ..scenario.format import Scenario
-from ..scenario.offline import iter_scenario
+from ..scenario.offline import iter_lanes, iter_scenario
 from ..sensors.daq import channel_inputs, Daq
 from ..model import Events
 from ..model.shafts import TACHO_KINDS
 from .plan import RunSpec
+from .run_file import RunWriter
 
-PC2 = contract.POINTCLOUD2
 NODE = contract.NODE
-CHUNK_BYTES = 1 << 20
-LIBRARY_RECORD = {'node': NODE, 'writer': 'gear_dyn_ros dataset (offline, scalar Simulator)',
+LIBRARY_RECORD = {'node': NODE, 'writer': 'gear_dyn_ros dataset (offline)',
                   'compression': 'zstd', 'log_time': 'simulation time [ns]',
                   'ros_distro': 'jazzy'}
 
@@ -61,18 +58,6 @@ class RunOutput:
     truth: Dict[str, Any]
     counts: Dict[str, int]
     diverged: bool
-
-
-def _type_code(value: Any) -> Tuple[int, Any]:
-    if isinstance(value, bool):
-        return P_BOOL, value
-    if isinstance(value, int):
-        return P_INTEGER, value
-    if isinstance(value, float):
-        return P_DOUBLE, value
-    if isinstance(value, (list, tuple)):
-        return P_DOUBLE_ARRAY, [float(v) for v in value]
-    return P_STRING, str(value)
 
 
 def parameter_record(params: GearParams, settings: NodeSettings) -> Dict[str, str]:
@@ -96,51 +81,6 @@ def _sorted_events(ev: Events, st: np.ndarray, sd: np.ndarray) -> Dict[str, np.n
             'kind': kind, 'channel': channel}
 
 
-class _Writer:
-    """The run's topics into one McapRecorder on a memory stream."""
-
-    def __init__(self, spec: RunSpec, settings: NodeSettings, daq_names: Tuple[str, ...],
-                 params: GearParams) -> None:
-        self.stream = io.BytesIO()
-        self.rec = McapRecorder(self.stream, compression='zstd', flush_interval=1e9,
-                                chunk_size=CHUNK_BYTES, fsync=False, parameter_node=NODE)
-        pair, _, _ = frames.frame_names('')
-        self.enc = {'daq': cloud.CloudEncoder(pair, cloud.daq_layout(daq_names)),
-                    'events': cloud.CloudEncoder(pair, cloud.EVENT_LAYOUT),
-                    'poincare': cloud.CloudEncoder(pair, cloud.POINCARE_LAYOUT)}
-        self.clock = messages.ClockEncoder()
-        self.clock_rate = settings.clock_rate
-        self.next_tick = 0
-        self.topics = {k: contract.absolute(k) for k in ('daq', 'events', 'poincare')}
-        rec = self.rec
-        for key in ('daq', 'events', 'poincare', 'clock'):
-            topic, type_name, qos = contract.TOPICS[key]
-            rec.add_channel(contract.absolute(key), type_name, _qos(qos))
-        rec.add_channel(contract.TF_STATIC, contract.TF_MESSAGE_TYPE,
-                        _qos(contract.TF_STATIC_QOS))
-        rec.add_channel(contract.PARAMETER_EVENTS, contract.PARAMETER_EVENT_TYPE, None)
-        rec.write(contract.TF_STATIC, contract.TF_MESSAGE_TYPE, None,
-                  frames.encode_tf_message(frames.static_transforms(params, '')), 0)
-
-    def clock_to(self, t_end: float) -> None:
-        k_end = math.floor(t_end * self.clock_rate + 1e-9)
-        if k_end < self.next_tick:
-            return
-        ks = np.arange(self.next_tick, k_end + 1, dtype=np.int64)
-        stamps = np.rint(ks * (1e9 / self.clock_rate)).astype(np.int64)
-        self.rec.write_many(contract.absolute('clock'), 'rosgraph_msgs/msg/Clock', None,
-                            self.clock.encode(stamps), stamps.tolist())
-        self.next_tick = k_end + 1
-
-    def cloud(self, key: str, stamp: int, cols: Dict[str, np.ndarray]) -> None:
-        self.rec.write(self.topics[key], PC2, None, self.enc[key].encode(stamp, cols), stamp)
-
-    def changes(self, stamp: int, changes: Dict[str, Any]) -> None:
-        triples = [(n, *_type_code(v)) for n, v in sorted(changes.items())]
-        self.rec.write(contract.PARAMETER_EVENTS, contract.PARAMETER_EVENT_TYPE, None,
-                       encode_parameter_event(stamp, NODE, changed=triples), stamp)
-
-
 _PRISTINE: Dict[str, Daq] = {}
 
 
@@ -156,34 +96,37 @@ def new_daq(cfg: Any) -> Daq:
         _PRISTINE[key] = Daq(template)
     daq = copy.deepcopy(_PRISTINE[key])
     daq.config = cfg
-    daq._rng = np.random.Generator(np.random.PCG64(cfg.noise_seed))
+    daq._rng = Daq.new_noise(cfg.noise_seed)
     return daq
 
 
-def _qos(spec: Tuple[Any, ...]) -> Any:
-    from ..recording import schemas
-    return schemas.qos_from_tuple(spec)
+def _daq_setup(spec: RunSpec) -> Tuple[NodeSettings, Any]:
+    """The run's node settings and its DAQ configuration (only the design's channels)."""
+    settings = NodeSettings().with_changes(**spec.settings)
+    cfg = daq_config(settings)
+    return settings, replace(cfg, channels=tuple(c for c in cfg.channels
+                                                 if c.name in spec.channels))
 
 
 class _Replicate:
-    """One run of a batch: its DAQ chain (its own noise seed), its file, its DAQ arrays."""
+    """One run of a condition: its noise (its own seed), its file, its DAQ arrays."""
 
     def __init__(self, spec: RunSpec, params: GearParams) -> None:
         self.spec = spec
-        self.settings = NodeSettings().with_changes(**spec.settings)
-        cfg = daq_config(self.settings)
-        self.cfg = replace(cfg, channels=tuple(c for c in cfg.channels
-                                               if c.name in spec.channels))
-        self.daq = new_daq(self.cfg)
-        self.out = _Writer(spec, self.settings, daq_fields(self.cfg), params)
+        self.settings, self.cfg = _daq_setup(spec)
+        self.noise = Daq.new_noise(self.cfg.noise_seed)
+        self.out = RunWriter(settings=self.settings, daq_names=daq_fields(self.cfg),
+                             params=params)
         self.t: List[np.ndarray] = []
         self.v: List[np.ndarray] = []
 
-    def sense(self, chunk: Any, inputs: Optional[np.ndarray], stamp: int) -> int:
+    def sense(self, daq: Daq, clean: Optional[Tuple[int, np.ndarray]], stamp: int) -> int:
+        """The DAQ message of one chunk: the condition's filtered block plus this run's
+        noise (what this run's own Daq.push gives, Daq.push_clean)."""
         cols: Dict[str, np.ndarray] = {'t': np.empty(0)}
         vals = np.empty((0, len(self.cfg.channels)))
-        if inputs is not None:
-            b = self.daq.push(float(chunk.samples.t[0]), inputs)
+        if clean is not None:
+            b = daq.with_noise(clean[0], clean[1], self.noise)
             cols['t'], vals = b.t, b.values
         for j, c in enumerate(self.cfg.channels):
             cols[c.name] = vals[:, j]
@@ -193,70 +136,135 @@ class _Replicate:
         return len(cols['t'])
 
 
+class _ConditionRun:
+    """The replicates of one condition: one simulation, one filtered DAQ chain, the messages
+    they share encoded once; per replicate only the noise and the file."""
+
+    def __init__(self, specs: Sequence[RunSpec]) -> None:
+        first = specs[0]
+        if any(s.condition != first.condition or s.settings.keys() != first.settings.keys()
+               for s in specs):
+            raise ValueError('a batch holds replicates of one condition')
+        self.scenario = Scenario.from_text(first.condition.scenario_text, first.base,
+                                           source=first.name)
+        self.params = self.scenario.start_params()
+        self.reps = [_Replicate(s, self.params) for s in specs]
+        if any(replace(r.cfg, noise_seed=0) != replace(self.reps[0].cfg, noise_seed=0)
+               for r in self.reps):
+            raise ValueError('the replicates of a batch differ in more than their noise seed')
+        self.daq = new_daq(self.reps[0].cfg)
+        self.duration = first.duration
+        self.fine_rate = self.reps[0].settings.fine_rate
+        self.applied: List[Tuple[float, Dict[str, Any]]] = []
+        self.counts = {'daq_samples': 0, 'events': 0, 'poincare': 0, 'tacho_pulses': 0,
+                       'chunks': 0}
+        self.last = (np.empty(0), np.empty(0))
+        self.cycle_starts: List[np.ndarray] = []
+        self.diverged = False
+        self.tracker: Optional[PhaseTracker] = None
+
+    def take(self, sim: Any, chunk: Any, changes: Dict[str, Any]) -> None:
+        """One chunk of the simulation (``sim``: a Simulator or a lane's view, after it)."""
+        d = sim.derived
+        if self.tracker is None:
+            raise RuntimeError('start() first')
+        stamp = int(messages.to_ns(np.array([chunk.t_start]))[0])
+        if changes:
+            self.applied.append((chunk.t_start, dict(changes)))
+        fine = chunk.samples
+        clean = (self.daq.push_clean(float(fine.t[0]), channel_inputs(fine, self.daq.config
+                                                                      .channels))
+                 if len(fine) and not chunk.diverged else None)
+        p = chunk.poincare
+        self.cycle_starts.append(np.column_stack([p.t, np.rint(p.phi_total / TWO_PI)]))
+        y = sim.state
+        _, pulses = self.tracker.advance(sim.tau, float(y[PHI]), sim.params.omega_h,
+                                         d.omega_n, exact=float(TWO_PI * y[MESH] + y[PHI]))
+        ev = Events.concat([chunk.events, tacho_events(pulses)])
+        st = np.concatenate([self.last[0], fine.t]) if len(fine) else self.last[0]
+        sd = np.concatenate([self.last[1], fine.delta]) if len(fine) else self.last[1]
+        first = self.reps[0].out
+        shared = {'poincare': first.encoded('poincare', stamp,
+                                            cloud.poincare_columns(p, d.b_c, d.omega_n)),
+                  'events': first.encoded('events', stamp, _sorted_events(ev, st, sd))}
+        ticks = first.clock_ticks(chunk.t_end)
+        n_daq = 0
+        for rep in self.reps:
+            if changes:
+                rep.out.changes(stamp, changes)
+            rep.out.write_clock(*ticks)
+            n_daq = rep.sense(self.daq, clean, stamp)
+            rep.out.raw('poincare', stamp, shared['poincare'])
+            rep.out.raw('events', stamp, shared['events'])
+        if len(fine):
+            self.last = (fine.t[-1:], fine.delta[-1:])
+        self.counts['daq_samples'] += n_daq
+        self.counts['events'] += len(ev)
+        self.counts['poincare'] += len(p)
+        self.counts['tacho_pulses'] += len(pulses)
+        self.counts['chunks'] += 1
+        self.diverged = self.diverged or chunk.diverged
+
+    def start(self, sim: Any) -> None:
+        self.tracker = PhaseTracker(float(sim.state[PHI]), sim.tau)
+
+    def finish(self, sim: Any) -> List['RunOutput']:
+        starts = (np.concatenate(self.cycle_starts) if self.cycle_starts
+                  else np.empty((0, 2)))
+        return [_finish(rep, self.scenario, self.params, self.applied, starts, sim,
+                        dict(self.counts), self.diverged) for rep in self.reps]
+
+
 def run(spec: RunSpec) -> RunOutput:
     """Simulate one run and write its compact MCAP; the ground truth comes from the run."""
     return run_batch([spec])[0]
 
 
-def run_batch(specs: Sequence[RunSpec]) -> List[RunOutput]:
-    """Runs of one condition that differ only in their seed (replicates): the simulation is
-    the same for all of them (the seed is the DAQ noise's), so it runs once and each run gets
-    its own DAQ chain and file, the same bytes as when it is run alone."""
-    first = specs[0]
-    if any(s.condition != first.condition or s.settings.keys() != first.settings.keys()
-           for s in specs):
-        raise ValueError('a batch holds replicates of one condition')
-    scenario = Scenario.from_text(first.condition.scenario_text, first.base, source=first.name)
-    params = scenario.start_params()
-    reps = [_Replicate(s, params) for s in specs]
-    sim = Simulator(params, sample_rate=reps[0].settings.fine_rate)
-    tracker = PhaseTracker(float(sim.state[PHI]), sim.tau)
-    d = sim.derived
-    applied: List[Tuple[float, Dict[str, Any]]] = []
-    counts = {'daq_samples': 0, 'events': 0, 'poincare': 0, 'tacho_pulses': 0, 'chunks': 0}
-    last = (np.empty(0), np.empty(0))
-    cycle_starts: List[np.ndarray] = []
-    diverged = False
-    for chunk, t0, changes in iter_scenario(scenario, sim, first.duration):
-        stamp = int(messages.to_ns(np.array([chunk.t_start]))[0])
-        if changes:
-            applied.append((chunk.t_start, dict(changes)))
-        fine = chunk.samples
-        inputs = (channel_inputs(fine, reps[0].cfg.channels)
-                  if len(fine) and not chunk.diverged else None)
-        p = chunk.poincare
-        cycle_starts.append(np.column_stack([p.t, np.rint(p.phi_total / TWO_PI)]))
-        y = sim.state
-        _, pulses = tracker.advance(sim.tau, float(y[PHI]), sim.params.omega_h, d.omega_n,
-                                    exact=float(TWO_PI * y[MESH] + y[PHI]))
-        ev = Events.concat([chunk.events, tacho_events(pulses)])
-        st = np.concatenate([last[0], fine.t]) if len(fine) else last[0]
-        sd = np.concatenate([last[1], fine.delta]) if len(fine) else last[1]
-        pcols = cloud.poincare_columns(p, d.b_c, d.omega_n)
-        ecols = _sorted_events(ev, st, sd)
-        n_daq = 0
-        for rep in reps:
-            if changes:
-                rep.out.changes(stamp, changes)
-            rep.out.clock_to(chunk.t_end)
-            n_daq = rep.sense(chunk, inputs, stamp)
-            rep.out.cloud('poincare', stamp, pcols)
-            rep.out.cloud('events', stamp, ecols)
-        if len(fine):
-            last = (fine.t[-1:], fine.delta[-1:])
-        counts['daq_samples'] += n_daq
-        counts['events'] += len(ev)
-        counts['poincare'] += len(p)
-        counts['tacho_pulses'] += len(pulses)
-        counts['chunks'] += 1
-        diverged = diverged or chunk.diverged
-    starts = np.concatenate(cycle_starts) if cycle_starts else np.empty((0, 2))
-    return [_finish(rep, scenario, params, applied, starts, sim, dict(counts), diverged)
-            for rep in reps]
+def _by_condition(specs: Sequence[RunSpec]) -> List[List[RunSpec]]:
+    groups: List[List[RunSpec]] = []
+    for s in specs:
+        if groups and groups[-1][0].condition == s.condition:
+            groups[-1].append(s)
+        else:
+            groups.append([s])
+    return groups
+
+
+def run_batch(specs: Sequence[RunSpec], use_lanes: bool = True) -> List[RunOutput]:
+    """The runs of a task (:func:`gear_dyn_ros.corpus.plan.batches`): consecutive replicates
+    of one or more conditions, in order.
+
+    The replicates of a condition differ only in their seed (the DAQ noise's), so their
+    simulation and the DAQ chain up to the noise run once and each run gets its own noise and
+    file, the same bytes as when it is run alone.  The conditions of a task run as the lanes
+    of one LaneGroup (SIMD across conditions) when none has a bearing defect, else one after
+    another on the Simulator; a lane equals the Simulator bit for bit, so the files do not
+    depend on the path (nor on how the runs were put into tasks); ``use_lanes=False`` takes the
+    Simulator path always (the tests compare the two)."""
+    conds = [_ConditionRun(g) for g in _by_condition(specs)]
+    rates = {c.fine_rate for c in conds}
+    if use_lanes and len(rates) == 1 and all(lane_ready(c.params) for c in conds):
+        group = LaneGroup([c.params for c in conds], sample_rate=rates.pop())
+        views = [group.lane(i) for i in range(len(conds))]
+        for c, v in zip(conds, views):
+            c.start(v)
+        for turn in iter_lanes([c.scenario for c in conds], group, specs[0].duration):
+            for c, v, got in zip(conds, views, turn):
+                if got is not None:
+                    c.take(v, got[0], got[2])
+        return [out for c, v in zip(conds, views) for out in c.finish(v)]
+    outs: List[RunOutput] = []
+    for c in conds:
+        sim = Simulator(c.params, sample_rate=c.fine_rate)
+        c.start(sim)
+        for chunk, _, changes in iter_scenario(c.scenario, sim, c.duration):
+            c.take(sim, chunk, changes)
+        outs.extend(c.finish(sim))
+    return outs
 
 
 def _finish(rep: _Replicate, scenario: Scenario, params: GearParams,
-            applied: List[Tuple[float, Dict[str, Any]]], starts: np.ndarray, sim: Simulator,
+            applied: List[Tuple[float, Dict[str, Any]]], starts: np.ndarray, sim: Any,
             counts: Dict[str, int], diverged: bool) -> RunOutput:
     truth = ground_truth(rep.spec, applied, starts, sim)
     rec = rep.out.rec

@@ -6,6 +6,7 @@ import textwrap
 from gear_dyn_ros.corpus.design import read_design
 from gear_dyn_ros.corpus.levels import fault
 from gear_dyn_ros.corpus.plan import batches, bytes_per_run, count_runs, plan
+from gear_dyn_ros.corpus.record import run_batch
 from gear_dyn_ros.corpus.run import rows_of, run_task
 from gear_dyn_ros.model.params import SPECS
 import pytest
@@ -93,15 +94,45 @@ def test_the_size_estimate_follows_the_rates(tmp_path):
 
 def test_replicates_are_batched_by_condition(tmp_path):
     runs = plan(design(tmp_path))
-    tasks = batches(runs)
+    tasks = batches(runs, lanes=1)
     assert [r for b in tasks for r in b] == runs and len(tasks) == 18
     assert all(len({r.condition for r in b}) == 1 and len(b) == 4 for b in tasks)
-    assert [len(b) for b in batches(runs[:6], 3)] == [3, 1, 2]
+    assert [len(b) for b in batches(runs[:6], 3, lanes=1)] == [3, 1, 2]
+
+
+def test_conditions_share_a_task_as_lanes(tmp_path):
+    """By default a task holds 8 conditions (one block of the lane kernel), whole; --batch
+    caps the runs of a task."""
+    runs = plan(design(tmp_path))
+    tasks = batches(runs)
+    assert [r for b in tasks for r in b] == runs
+    assert [len({r.condition for r in b}) for b in tasks] == [8, 8, 2]
+    assert [len(b) for b in tasks] == [32, 32, 8]
+    assert [len(b) for b in batches(runs, 0, 3)] == [12] * 6
+    capped = batches(runs, 5)
+    assert [len(b) for b in capped] == [5] * 14 + [2]
+    assert all(len({r.condition for r in b}) <= 2 for b in capped)
+
+
+def test_lanes_give_the_simulator_bytes(tmp_path):
+    """A task of several conditions on the lane kernel writes, run for run, the bytes the
+    Simulator path writes (healthy and cracked conditions, speed steps, the crack switched on
+    mid-run), and a condition alone gives the bytes it gives among others."""
+    runs = plan(design(tmp_path))
+    task = [r for r in runs if r.replicate < 2 and r.condition.index in (0, 1, 9, 10, 17)]
+    assert len({r.condition for r in task}) == 5 and len(task) == 10
+    assert any('steps' in r.condition.label for r in task)
+    lanes = run_batch(task)
+    scalar = run_batch(task, use_lanes=False)
+    for a, b in zip(lanes, scalar):
+        assert a.mcap == b.mcap and a.truth == b.truth and a.counts == b.counts
+    alone = run_batch(task[4:6])
+    assert [o.mcap for o in alone] == [o.mcap for o in lanes[4:6]]
 
 
 def test_a_run_is_the_same_bytes_alone_and_in_its_batch(tmp_path):
     runs = plan(design(tmp_path))
-    batch = next(b for b in batches(runs) if b[0].condition.fault == 'pinion_crack')
+    batch = next(b for b in batches(runs, lanes=1) if b[0].condition.fault == 'pinion_crack')
     together = run_task(batch)
     alone = run_task(batch[2:3])
     assert together['mcap_2'].tobytes() == alone['mcap_0'].tobytes()
@@ -130,7 +161,7 @@ def test_a_growing_fault_reaches_its_level_by_the_end(tmp_path):
     path.write_text(textwrap.dedent(DESIGN.format(split='{by: seed}'))
                     + 'fault_growth: ramp\nfault_onset: 0.01\n')
     runs = plan(read_design(str(path)))
-    batch = next(b for b in batches(runs) if b[0].condition.fault == 'pinion_crack')
+    batch = next(b for b in batches(runs, lanes=1) if b[0].condition.fault == 'pinion_crack')
     row = rows_of(run_task(batch[:1]))[0]
     assert row['severity_end'] == batch[0].condition.severity
     assert row['fault_set_s'] > 0.01            # the first non-zero value: one update later
