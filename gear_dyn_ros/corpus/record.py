@@ -27,6 +27,7 @@ import numpy as np
 from .. import contract
 from ..model import GearParams, Simulator
 from ..model.lane_group import lane_ready, LaneGroup
+from ..model.lanes import LW
 from ..model.layout import MESH, PHI
 from ..model.params import FAULTS
 from ..model.shafts import PhaseTracker, TWO_PI
@@ -215,6 +216,13 @@ class _ConditionRun:
                         dict(self.counts), self.diverged) for rep in self.reps]
 
 
+# Conditions a task needs for the lanes to pay: a block costs as much for one real lane as
+# for eight, and at the DAQ's fine rate most steps of some lane are busy with a sample.
+# Measured (AMD EPYC, AVX2; 204.8 kHz; omega_h 0.6-1.4, cracks): k lanes against k
+# Simulators took 2.6x the CPU time for k = 1, 2.0x for 2, 1.4x for 4 and 0.85x for 8.
+MIN_LANES = LW
+
+
 def run(spec: RunSpec) -> RunOutput:
     """Simulate one run and write its compact MCAP; the ground truth comes from the run."""
     return run_batch([spec])[0]
@@ -237,13 +245,15 @@ def run_batch(specs: Sequence[RunSpec], use_lanes: bool = True) -> List[RunOutpu
     The replicates of a condition differ only in their seed (the DAQ noise's), so their
     simulation and the DAQ chain up to the noise run once and each run gets its own noise and
     file, the same bytes as when it is run alone.  The conditions of a task run as the lanes
-    of one LaneGroup (SIMD across conditions) when none has a bearing defect, else one after
-    another on the Simulator; a lane equals the Simulator bit for bit, so the files do not
-    depend on the path (nor on how the runs were put into tasks); ``use_lanes=False`` takes the
-    Simulator path always (the tests compare the two)."""
+    of one LaneGroup (SIMD across conditions) when they fill a block of the lane kernel
+    (MIN_LANES) and none has a bearing defect, else one after another on the Simulator; a
+    lane equals the Simulator bit for bit, so the files do not depend on the path (nor on how
+    the runs were put into tasks); ``use_lanes=False`` takes the Simulator path always (the
+    tests compare the two)."""
     conds = [_ConditionRun(g) for g in _by_condition(specs)]
     rates = {c.fine_rate for c in conds}
-    if use_lanes and len(rates) == 1 and all(lane_ready(c.params) for c in conds):
+    if (use_lanes and len(conds) >= MIN_LANES and len(rates) == 1
+            and all(lane_ready(c.params) for c in conds)):
         group = LaneGroup([c.params for c in conds], sample_rate=rates.pop())
         views = [group.lane(i) for i in range(len(conds))]
         for c, v in zip(conds, views):

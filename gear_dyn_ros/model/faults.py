@@ -114,6 +114,8 @@ def runout_force(m, phi, p):
 def stiffness_factor(m: np.ndarray, phi: np.ndarray, p: np.ndarray) -> np.ndarray:
     """1 - s_cyc W(phi) per row (exactly 1.0 where no cracked tooth meshes), p = derived.pack."""
     m = np.asarray(m, dtype=float)
+    if p[P_CRACK_S] == 0.0 and p[P_CRACK_S + 1] == 0.0:
+        return np.ones(m.shape)             # no crack: what the expression below gives
     sp = np.where(np.fmod(m, PINION_TEETH) == p[P_CRACK_TOOTH], p[P_CRACK_S], 0.0)
     sg = np.where(np.fmod(m, GEAR_TEETH) == p[P_CRACK_TOOTH + 1], p[P_CRACK_S + 1], 0.0)
     s = np.where((sp != 0.0) | (sg != 0.0), 1.0 - (1.0 - sp) * (1.0 - sg), 0.0)

@@ -6,7 +6,7 @@ import textwrap
 from gear_dyn_ros.corpus.design import read_design
 from gear_dyn_ros.corpus.levels import fault
 from gear_dyn_ros.corpus.plan import batches, bytes_per_run, count_runs, plan
-from gear_dyn_ros.corpus.record import run_batch
+from gear_dyn_ros.corpus.record import MIN_LANES, run_batch
 from gear_dyn_ros.corpus.run import rows_of, run_task
 from gear_dyn_ros.model.params import SPECS
 import pytest
@@ -115,19 +115,22 @@ def test_conditions_share_a_task_as_lanes(tmp_path):
 
 
 def test_lanes_give_the_simulator_bytes(tmp_path):
-    """A task of several conditions on the lane kernel writes, run for run, the bytes the
-    Simulator path writes (healthy and cracked conditions, speed steps, the crack switched on
-    mid-run), and a condition alone gives the bytes it gives among others."""
+    """A task of a block's worth of conditions runs on the lane kernel and writes, run for run,
+    the bytes the Simulator path writes (healthy and cracked conditions, speed steps, the
+    crack switched on mid-run); a condition alone (on the Simulator) gives the same bytes as
+    among the lanes."""
     runs = plan(design(tmp_path))
-    task = [r for r in runs if r.replicate < 2 and r.condition.index in (0, 1, 9, 10, 17)]
-    assert len({r.condition for r in task}) == 5 and len(task) == 10
+    picked = (0, 1, 2, 9, 10, 11, 16, 17)
+    task = [r for r in runs if r.condition.index in picked
+            and (r.replicate == 0 or r.condition.index == 1 and r.replicate == 1)]
+    assert len({r.condition for r in task}) == len(picked) >= MIN_LANES and len(task) == 9
     assert any('steps' in r.condition.label for r in task)
     lanes = run_batch(task)
     scalar = run_batch(task, use_lanes=False)
     for a, b in zip(lanes, scalar):
         assert a.mcap == b.mcap and a.truth == b.truth and a.counts == b.counts
-    alone = run_batch(task[4:6])
-    assert [o.mcap for o in alone] == [o.mcap for o in lanes[4:6]]
+    alone = run_batch(task[1:3])
+    assert [o.mcap for o in alone] == [o.mcap for o in lanes[1:3]]
 
 
 def test_a_run_is_the_same_bytes_alone_and_in_its_batch(tmp_path):
