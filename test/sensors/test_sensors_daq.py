@@ -150,6 +150,34 @@ def test_chunking_is_bit_identical_with_noise_and_sensor_response():
         [0] + [len(p) for p in parts if len(p)])[:-1])
 
 
+def test_runs_differing_in_noise_seed_share_the_filtering():
+    """push_clean once, with_noise per seed: each run's blocks are its own Daq's, bit for bit
+    (what a corpus's replicates rely on), over uneven chunks."""
+    channels = tuple(ChannelSpec(c.name, c.unit, c.sensitivity, noise_density=1e-3,
+                                 bandwidth_hz=9000.0, damping=0.05)
+                     for c in default_channels())
+    seeds = (5, 6, 7)
+    own = [Daq(_config(channels=channels, noise_seed=k)) for k in seeds]
+    shared = Daq(_config(channels=channels, noise_seed=0))
+    noise = [Daq.new_noise(k) for k in seeds]
+    rng = np.random.default_rng(4)
+    x = rng.normal(size=(20000, 7)) * 50.0
+    fs = shared.config.fine_rate
+    i = 0
+    while i < len(x):
+        n = int(rng.choice([1, 3, 500, 2048]))
+        k0, volts = shared.push_clean(0.5 + i / fs, x[i:i + n])
+        for daq, gen in zip(own, noise):
+            ref = daq.push(0.5 + i / fs, x[i:i + n])
+            got = shared.with_noise(k0, volts, gen)
+            assert got.index0 == ref.index0
+            assert np.array_equal(got.values, ref.values) and np.array_equal(got.t, ref.t)
+            assert np.array_equal(got.volts, ref.volts)
+        i += n
+    a, b = (shared.with_noise(0, np.zeros((8, 7)), Daq.new_noise(k)).values for k in (5, 6))
+    assert not np.array_equal(a, b)                 # and the seeds do differ
+
+
 def test_stamps_are_t0_plus_k_over_rate_and_the_delay_is_compensated():
     cfg = _config()
     f = 5000.0
