@@ -39,7 +39,9 @@ P = np.array([pack(p)])
 carry = lanes.new_carry(y[None, :])
 run = lanes.LaneRun(np.full(1, 2 * np.pi / 256), 0, False, False, 1e3)
 block = np.zeros(lanes.N_SLOTS * lanes.LW)
-lanes._load_block(carry, P, run, 0, block)
+grid = lanes.LaneGrid(np.zeros(1), np.zeros(1), np.zeros(1, dtype=np.int64),
+                      np.zeros(1, dtype=np.int64))
+lanes._load_block(carry, P, run, grid, 0, block)
 F = [block[(lanes.O_K + i) * lanes.LW] for i in range(y.size)]
 rhs = np.zeros_like(y)
 kernel.rhs(y, P[0], rhs)

@@ -97,24 +97,24 @@ def _finish_lane(b, j, g, step, p, run, out, lane, grid, smp):
         put_g(b, j, cycle_terms(y1[MESH], p))
 
 
+@nb.njit(cache=True, fastmath=FASTMATH, inline='always')
+def _append_rows(rows, count, g, src, n_src):
+    """Lane g's rows += the first n_src rows of src: stored up to the capacity, all counted."""
+    cap = rows.shape[1]
+    for k in range(n_src):
+        n = count[g]
+        if n < cap:
+            for c in range(ROW):
+                rows[g, n, c] = src[k, c]
+        count[g] = n + 1
+
+
 @nb.njit(cache=True, fastmath=FASTMATH, _nrt=False)
 def _store_outputs(g, pos, sec, ev, sbuf, out, smp):
     """Samples, section rows and events of one lane's step into its output rows; kinds
     counted."""
-    cap_s = smp.rows.shape[1]
-    for k in range(pos[1]):
-        n = smp.n[g]
-        if n < cap_s:
-            for c in range(ROW):
-                smp.rows[g, n, c] = sbuf[k, c]
-        smp.n[g] = n + 1
-    cap = out.poincare.shape[1]
-    for k in range(pos[2]):
-        n = out.n_poincare[g]
-        if n < cap:
-            for c in range(ROW):
-                out.poincare[g, n, c] = sec[k, c]
-        out.n_poincare[g] = n + 1
+    _append_rows(smp.rows, smp.n, g, sbuf, pos[1])
+    _append_rows(out.poincare, out.n_poincare, g, sec, pos[2])
     cap_e = out.events.shape[1]
     for k in range(pos[3]):
         out.kinds[g, int(ev[k, E_KIND])] += 1

@@ -188,6 +188,12 @@ class LaneGroup:
             cap_e *= 4
             cap_p *= 2
             cap_s *= 2
+        # A lane that took no step is left as the Simulator leaves it (which then calls no
+        # kernel): the kernel made its F(y) where it was invalid; it is made at its next step,
+        # with the parameters in force then.
+        idle = np.flatnonzero(n_steps == 0)
+        carry.dy[:, idle] = snapshot[1][:, idle]
+        carry.trig[:, idle] = snapshot[2][:, idle]
         chunks: List[Optional[Chunk]] = []
         for i, dur in enumerate(durations):
             if dur is None or stopped[i]:
@@ -196,7 +202,8 @@ class LaneGroup:
             diverged = bool(carry.status[i] == lanes.DIVERGED)
             if diverged:
                 self._goal_tau[i] = float(carry.tau[i])
-            self._dy_p[i] = self._P[i].copy()
+            if n_steps[i]:
+                self._dy_p[i] = self._P[i].copy()
             p, d = self._params[i], self._derived[i]
             chunks.append(Chunk(
                 samples=Samples.from_rows(smp.rows[i, :smp.n[i]].copy(), p, d),

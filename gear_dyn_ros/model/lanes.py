@@ -261,9 +261,11 @@ def advance_sampled(carry, P, run, grid, out, smp):
 # (2 threads, 1 busy: measured 0.96 s wall for 1.08 CPU s against 0.44 s for 0.84 compiled
 # afresh).  test/model/test_model_lanes.py checks that both threads work.
 @nb.njit(cache=True, fastmath=FASTMATH, parallel=True)
-def _advance_threads(carry, P, run, out):
-    """:func:`advance` with its blocks spread over numba's threads."""
-    grid, smp = _plain_grid(P.shape[0], run.n_steps)
+def _advance_threads(carry, P, run, out, grid, smp):
+    """:func:`advance` with its blocks spread over numba's threads.
+
+    (grid and smp come in as arguments: a tuple unpacked inside a parallel function is
+    something numba's parfor lowering cannot pass to the loop body.)"""
     for blk in nb.prange((P.shape[0] + LW - 1) // LW):
         advance_block(carry, P, run, out, blk, grid, smp)
 
@@ -276,8 +278,9 @@ def advance_parallel(carry, P, run, out):
     instead of in equal shares (numba's default), and no thread idles at the end of a call.
     (Set from Python: numba cannot cache a kernel that sets the chunk size itself.)
     """
+    grid, smp = _plain_grid(P.shape[0], run.n_steps)
     with nb.parallel_chunksize(1):
-        _advance_threads(carry, P, run, out)
+        _advance_threads(carry, P, run, out, grid, smp)
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)

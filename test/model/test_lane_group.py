@@ -25,7 +25,10 @@ RUNS = [
 LIMIT = 50.0        # |state| bound: the last run passes 170 within 12 ms, the others stay under 6
 # Per lane, per chunk: (duration [s], changes applied before it).
 CHANGES = {1: {2: dict(pinion_fault_severity=0.6)}, 0: {1: dict(pinion_fault_severity=0.2)},
-           3: {2: dict(omega_h=0.9)}, 7: {1: dict(omega_h=1.5, f_m=0.2)}}
+           3: {2: dict(omega_h=0.9)}, 7: {1: dict(omega_h=1.5, f_m=0.2)},
+           # changes on both sides of the chunk of no steps
+           2: {3: dict(f_m=0.3), 4: dict(f_m=GearParams().f_m)},
+           6: {3: dict(f_m=0.3), 4: dict(f_m=0.2)}}
 DURATIONS = [2.1e-3, 1.0e-3, 3.3e-3, 0.0, 1.7e-3]
 
 
