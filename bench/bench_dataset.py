@@ -30,6 +30,7 @@ from gear_dyn_ros.cli import scenario as scenario_cli
 from gear_dyn_ros.corpus.build import build
 from gear_dyn_ros.corpus.design import read_design
 from gear_dyn_ros.corpus.plan import LANES, plan
+from gear_dyn_ros.corpus.record import MIN_LANES
 from machine import cpu_model
 
 DESIGN = """\
@@ -88,8 +89,9 @@ def main() -> None:
         design, runs = corpus(tmp, args.duration, replicates, args.runs)
         client, cluster = connect(None, args.workers)
         try:
-            warm_design, warm = corpus(tmp, 0.05, 1, args.workers)
-            timed_build(client, warm_design, warm, os.path.join(tmp, 'warm'))  # numba caches
+            # numba caches on every worker: a block of lane conditions per worker too
+            warm_design, warm = corpus(tmp, 0.05, 1, MIN_LANES * args.workers)
+            timed_build(client, warm_design, warm, os.path.join(tmp, 'warm'), 0, args.lanes)
             t_fixed, _ = timed_build(client, warm_design, warm[:1], os.path.join(tmp, 'one'))
             wall, cpu = timed_build(client, design, runs, os.path.join(tmp, 'corpus'),
                                     args.batch, args.lanes)
