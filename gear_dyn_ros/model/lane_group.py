@@ -170,7 +170,8 @@ class LaneGroup:
         cap_p = int(np.max(n_steps // spp)) + 4
         cap_e = 256 + int(np.max(n_steps)) // 8
         stopped = carry.status != lanes.OK         # diverged in an earlier call
-        snapshot = [a.copy() for a in carry] + [grid.k_next.copy()]
+        before = lanes.LaneCarry(*(a.copy() for a in carry))
+        k_before = grid.k_next.copy()
         while True:
             out = lanes.new_outputs(L, cap_p, cap_e if self._events else 0)
             smp = lanes.LaneSamples(np.empty((L, max(cap_s, 4), ROW)),
@@ -183,8 +184,9 @@ class LaneGroup:
                 break
             # A buffer was too small: the calls are deterministic, so run them again from
             # the state before, with room to spare (as the Simulator grows its event buffer).
-            for a, s in zip(list(carry) + [grid.k_next], snapshot):
+            for a, s in zip(carry, before):
                 a[...] = s
+            grid.k_next[...] = k_before
             cap_e *= 4
             cap_p *= 2
             cap_s *= 2
@@ -192,8 +194,8 @@ class LaneGroup:
         # kernel): the kernel made its F(y) where it was invalid; it is made at its next step,
         # with the parameters in force then.
         idle = np.flatnonzero(n_steps == 0)
-        carry.dy[:, idle] = snapshot[1][:, idle]
-        carry.trig[:, idle] = snapshot[2][:, idle]
+        carry.dy[:, idle] = before.dy[:, idle]
+        carry.trig[:, idle] = before.trig[:, idle]
         chunks: List[Optional[Chunk]] = []
         for i, dur in enumerate(durations):
             if dur is None or stopped[i]:
